@@ -1,0 +1,54 @@
+# One-command set-up and the two README commands. Every target is idempotent: make re-runs a step
+# only when its inputs changed, so a second `make test` starts testing within seconds.
+VENV    := .venv
+PY      := $(VENV)/bin/python
+PIP     := $(VENV)/bin/pip
+PREFIX  := $(abspath $(VENV))
+ROBOT   ?= cartpole
+MODE    ?= setpoint
+DURATION ?= 15
+
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export AMENT_PREFIX_PATH := $(PREFIX)
+
+.PHONY: setup run test bench clean
+
+setup: $(VENV)/.package
+
+$(VENV)/.deps: requirements.txt constraints.txt
+	python3 -m venv $(VENV)
+	$(PIP) install --quiet -r requirements.txt -c constraints.txt
+	touch $@
+
+$(VENV)/.interfaces: $(VENV)/.deps nmpc_interfaces/CMakeLists.txt nmpc_interfaces/package.xml $(wildcard nmpc_interfaces/srv/*.srv)
+	mkdir -p build
+	CMAKE_PREFIX_PATH=$(PREFIX) cmake -S nmpc_interfaces -B build/nmpc_interfaces \
+	    -DCMAKE_INSTALL_PREFIX=$(PREFIX) -DPython3_EXECUTABLE=$(PREFIX)/bin/python -DBUILD_TESTING=OFF > build/nmpc_interfaces.log 2>&1 \
+	  || (cat build/nmpc_interfaces.log; exit 1)
+	cmake --build build/nmpc_interfaces -j2 >> build/nmpc_interfaces.log 2>&1 || (cat build/nmpc_interfaces.log; exit 1)
+	cmake --install build/nmpc_interfaces >> build/nmpc_interfaces.log 2>&1 || (cat build/nmpc_interfaces.log; exit 1)
+	touch $@
+
+# A regular (not editable) install, like colcon's: scripts in .venv/bin, config and launch files in
+# .venv/share/nmpc_ros. Re-installed whenever a source file changes (about 8 s).
+SOURCES := $(shell find nmpc_ros sim_node config launch -type f -not -path '*__pycache__*' 2>/dev/null)
+
+$(VENV)/.package: $(VENV)/.interfaces setup.py setup.cfg package.xml resource/nmpc_ros $(SOURCES)
+	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
+	$(PIP) install --quiet --no-deps --no-build-isolation .
+	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
+	touch $@
+
+# The main job: simulator + planner + NMPC on the default robot, with a summary at the end.
+run: setup
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) --mode $(MODE) --duration $(DURATION)
+
+test: setup
+	$(PY) -m pytest -q test
+
+bench: setup
+	$(PIP) install --quiet -r bench/requirements.txt -c constraints.txt
+	$(PY) bench/run_all.py
+
+clean:
+	rm -rf $(VENV) build install log

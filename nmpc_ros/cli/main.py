@@ -1,0 +1,42 @@
+"""``nmpc-ros``: topics, echo, launch (and plan) without the ``ros2`` command line."""
+import argparse
+import sys
+
+from rclpy.executors import ExternalShutdownException
+
+from . import echo, launch, topics
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='nmpc-ros', description=__doc__)
+    sub = p.add_subparsers(dest='command', required=True)
+
+    t = sub.add_parser('topics', help='list topics and their types')
+    t.add_argument('--wait', type=float, default=2.0, help='discovery time [s] (default 2)')
+    t.set_defaults(run=topics.run)
+
+    e = sub.add_parser('echo', help='print the messages arriving on a topic')
+    e.add_argument('topic')
+    e.add_argument('--once', action='store_true', help='print one message and exit')
+    e.add_argument('--count', type=int, default=0, help='print N messages and exit (0 = until Ctrl-C)')
+    e.add_argument('--wait', type=float, default=10.0, help='how long to wait for a publisher [s]')
+    e.add_argument('--timeout', type=float, default=0.0, help='give up after this long [s] (0 = never)')
+    e.set_defaults(run=echo.run)
+
+    launch.add_parser(sub)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except (ValueError, FileNotFoundError) as e:
+        print(f'nmpc-ros: {e}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

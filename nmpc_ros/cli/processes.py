@@ -1,0 +1,117 @@
+"""Node processes for ``nmpc-ros launch``: start, prefix their output, forward Ctrl-C, stop them all.
+
+Each node runs as its own process (like ``ros2 launch``), its output prefixed with its name. SIGINT or
+SIGTERM to the launcher is forwarded to every node; a node still alive after a grace period is terminated.
+"""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from ..config import robot_file
+
+PACKAGE = 'nmpc_ros'
+GRACE_S = 5.0
+
+
+def executable(name: str) -> str:
+    """Path of a node executable: ``<prefix>/lib/nmpc_ros/<name>`` as ``ros2 run`` finds it, else the venv's
+    bin folder, else PATH."""
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    candidates = [Path(p) / 'lib' / PACKAGE / name for p in prefixes] + [Path(sys.executable).parent / name]
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return str(c)
+    found = shutil.which(name)
+    if not found:
+        raise FileNotFoundError(f'node executable {name!r} not found (is the package installed?)')
+    return found
+
+
+class NodeProcess:
+    """One node process whose output is copied line by line with a ``[name]`` prefix."""
+
+    def __init__(self, name: str, argv: list):
+        self.name = name
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     bufsize=1, start_new_session=True)
+        self.stopping = False
+        self.reader = threading.Thread(target=self._copy, daemon=True)
+        self.reader.start()
+
+    def _copy(self):
+        for line in self.proc.stdout:
+            print(f'[{self.name}] {line}', end='', flush=True)
+
+    def died(self) -> bool:
+        """True if the process ended without being asked to."""
+        return self.proc.poll() is not None and not self.stopping
+
+    def stop(self):
+        self.stopping = True
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+
+    def wait(self, deadline: float) -> int:
+        try:
+            return self.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.proc.terminate()
+            try:
+                return self.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                return self.proc.wait()
+        finally:
+            self.reader.join(timeout=1.0)
+
+
+def node_argv(executable_name: str, params_files: list, overrides: dict) -> list:
+    argv = [executable(executable_name), '--ros-args']
+    for f in params_files:
+        argv += ['--params-file', str(f)]
+    for key, value in overrides.items():
+        argv += ['-p', f'{key}:={value}']
+    return argv
+
+
+def start(robot: str, nodes: list, extra_params=(), overrides=None) -> list:
+    """Start ``nodes`` (executable names) with ``config/<robot>.yaml`` and ``extra_params`` files."""
+    files = [robot_file(robot)] + [Path(f) for f in extra_params]
+    return [NodeProcess(n, node_argv(n, files, (overrides or {}).get(n, {}))) for n in nodes]
+
+
+def supervise(procs: list, duration: float, on_tick=None) -> int:
+    """Run until ``duration`` s pass (0 = until Ctrl-C/SIGTERM) or a node dies; then stop them all.
+
+    Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
+    """
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    start_time = time.monotonic()
+    dead = []
+    try:
+        while not stop.is_set():
+            dead = [p for p in procs if p.died()]
+            if dead or (duration > 0 and time.monotonic() - start_time >= duration):
+                break
+            if on_tick:
+                on_tick()
+            stop.wait(0.1)
+    finally:
+        for p in procs:
+            p.stop()
+        deadline = time.monotonic() + GRACE_S
+        codes = {p.name: p.wait(deadline) for p in procs}
+        for s, h in previous.items():
+            signal.signal(s, h)
+    for p in dead:
+        print(f'[launch] {p.name} died with exit code {codes[p.name]}', file=sys.stderr)
+    unclean = {n: c for n, c in codes.items() if c != 0}
+    if unclean and not dead:
+        print(f'[launch] unclean exit: {unclean}', file=sys.stderr)
+    return 1 if dead or unclean else 0

@@ -1,0 +1,64 @@
+"""The robot model every transcription consumes: x' = f(x, u) as a CasADi function."""
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+
+@dataclass(eq=False)
+class Model:
+    """A control-affine or general ODE model x' = f(x, u).
+
+    The state is ``x = [q; v]``: the positions of ``joint_names`` (in that order) followed by their
+    velocities, so it maps one to one onto sensor_msgs/JointState and MuJoCo's qpos/qvel. The
+    control ``u`` has one entry per actuator, in actuator order.
+
+    dynamics: ``(x, u) -> x'`` on CasADi types (SX, MX or DM), x of shape (nx,), u of shape (nu,).
+    u_min, u_max: actuator limits, shape (nu,), in the actuators' units (N, N·m).
+    params: the physical parameters the dynamics use (for display and tests).
+    """
+
+    name: str
+    joint_names: tuple
+    control_names: tuple
+    dynamics: Callable
+    u_min: np.ndarray
+    u_max: np.ndarray
+    params: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.joint_names = tuple(self.joint_names)
+        self.control_names = tuple(self.control_names)
+        self.u_min = np.asarray(self.u_min, dtype=float).reshape(-1)
+        self.u_max = np.asarray(self.u_max, dtype=float).reshape(-1)
+        if self.u_min.size != self.nu or self.u_max.size != self.nu:
+            raise ValueError(f'{self.name}: u_min/u_max need {self.nu} entries, one per control')
+
+    @property
+    def nq(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def nx(self) -> int:
+        return 2 * self.nq
+
+    @property
+    def nu(self) -> int:
+        return len(self.control_names)
+
+    @property
+    def state_names(self) -> tuple:
+        return self.joint_names + tuple(n + '_dot' for n in self.joint_names)
+
+    @cached_property
+    def f(self) -> ca.Function:
+        """f(x, u) -> x' as an SX CasADi Function (cheap to call inside SX or MX graphs)."""
+        x = ca.SX.sym('x', self.nx)
+        u = ca.SX.sym('u', self.nu)
+        return ca.Function('f_' + self.name, [x, u], [ca.vertcat(self.dynamics(x, u))], ['x', 'u'], ['xdot'])
+
+    def xdot(self, x, u) -> np.ndarray:
+        """Numeric x' for x (nx,), u (nu,) -> (nx,)."""
+        return np.asarray(self.f(x, u)).reshape(-1)

@@ -1,0 +1,118 @@
+"""sim_node: the MuJoCo simulator on ROS 2.
+
+Publishes /joint_states (stamped with sim time) and /clock, applies /effort_controller/commands with
+zero-order hold, serves ~/reset, and takes ~/push disturbances. The stepping runs on its own thread,
+paced by ``real_time_factor``.
+"""
+import threading
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from nmpc_ros.config import Param, non_negative, positive, resolve
+from nmpc_ros.nodes import parameters
+from nmpc_ros.nodes.messages import time_msg
+from nmpc_ros.nodes.runner import main_for
+
+from .sim import CommandError, Pacer, Simulator
+
+SCHEMA = [
+    Param('robot', 'str', '', 'robot name (informational here)'),
+    Param('mjcf', 'str', None, 'MJCF model file, absolute or relative to the config folder'),
+    Param('real_time_factor', 'float', 1.0, 'sim seconds per wall second; 0 = as fast as possible', non_negative),
+    Param('publish_rate', 'float', 100.0, '/joint_states rate [Hz of sim time]', positive),
+    Param('clock_rate', 'float', 500.0, '/clock rate [Hz of sim time]', positive),
+    Param('command_timeout', 'float', 0.5, 'efforts drop to zero this long after the last command [s]', positive),
+    Param('initial_qpos', 'floats', [], 'initial joint positions, joint order (default zeros)'),
+    Param('initial_qvel', 'floats', [], 'initial joint velocities, joint order (default zeros)'),
+    Param('body_mass_scale', 'dict', {}, 'body_mass_scale.<body>: factor on that body\'s mass and inertia'),
+    Param('push_body', 'str', '', 'body that ~/push acts on when its frame_id is empty (default: first body)'),
+    Param('push_duration', 'float', 0.2, 'how long a ~/push acts [s]', positive),
+]
+
+DEPTH_1 = QoSProfile(depth=1)
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__('sim_node', allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        p = parameters.load(self, SCHEMA)
+        self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
+                             {b: float(f) for b, f in p['body_mass_scale'].items()})
+        self.publish_period = 1.0 / p['publish_rate']
+        self.steps_per_tick = max(1, round(1.0 / (p['clock_rate'] * self.sim.timestep)))
+        self.push_body = p['push_body'] or self.sim.model.body(1).name
+        self.push_duration = p['push_duration']
+        self.lock = threading.Lock()
+        self.pacer = Pacer(p['real_time_factor'])
+        self.next_publish = 0.0
+
+        self.state_pub = self.create_publisher(JointState, '/joint_states', DEPTH_1)
+        self.clock_pub = self.create_publisher(Clock, '/clock', DEPTH_1)
+        self.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, DEPTH_1)
+        self.create_subscription(WrenchStamped, '~/push', self.on_push, 10)
+        self.create_service(Trigger, '~/reset', self.on_reset)
+
+        self.running = True
+        self.thread = threading.Thread(target=self.loop, name='sim_loop', daemon=True)
+        self.thread.start()
+        self.get_logger().info(
+            f'{p["mjcf"]}: joints {", ".join(self.sim.joint_names)}, actuators {", ".join(self.sim.actuator_names)}, '
+            f'timestep {self.sim.timestep} s, real_time_factor {p["real_time_factor"]}')
+
+    def loop(self):
+        while self.running:
+            with self.lock:
+                self.sim.step(self.steps_per_tick)
+                t = self.sim.time
+                state = None
+                if t >= self.next_publish - 1e-9:
+                    state = self.sim.state()
+                    self.next_publish = max(self.next_publish + self.publish_period, t)
+            self.clock_pub.publish(Clock(clock=time_msg(t)))
+            if state is not None:
+                msg = JointState(name=list(state.names), position=state.position.tolist(),
+                                 velocity=state.velocity.tolist(), effort=state.effort.tolist())
+                msg.header.stamp = time_msg(state.t)
+                self.state_pub.publish(msg)
+            self.pacer.wait(t)
+
+    def on_command(self, msg: Float64MultiArray):
+        try:
+            with self.lock:
+                self.sim.set_command(msg.data)
+        except CommandError as e:
+            self.get_logger().warn(f'rejected command: {e}', throttle_duration_sec=1.0)
+
+    def on_push(self, msg: WrenchStamped):
+        f, tq = msg.wrench.force, msg.wrench.torque
+        body = msg.header.frame_id or self.push_body
+        try:
+            with self.lock:
+                self.sim.push(body, [f.x, f.y, f.z], [tq.x, tq.y, tq.z], self.push_duration)
+            self.get_logger().info(f'push on {body}: force [{f.x}, {f.y}, {f.z}] N for {self.push_duration} s')
+        except ValueError as e:
+            self.get_logger().warn(f'rejected push: {e}', throttle_duration_sec=1.0)
+
+    def on_reset(self, request, response):
+        with self.lock:
+            self.sim.reset()
+            self.next_publish = self.sim.time
+            self.pacer.restart(self.sim.time)
+        response.success = True
+        response.message = f'reset to the initial state at sim time {self.sim.time:.3f} s'
+        return response
+
+    def close(self):
+        self.running = False
+        self.thread.join(timeout=2.0)
+
+
+main = main_for(SimNode)

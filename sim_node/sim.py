@@ -1,0 +1,150 @@
+"""MuJoCo simulation core (no ROS): load, step, read the joint state, apply commands and pushes."""
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+
+class CommandError(ValueError):
+    """A command that cannot be applied (wrong length, NaN or inf); the message says which."""
+
+
+@dataclass
+class JointState:
+    """Joint-space state at sim time ``t`` [s]: names (nq,), positions, velocities, actuator efforts (nq,)."""
+
+    t: float
+    names: tuple
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class Simulator:
+    """A MuJoCo model stepped at its own timestep, with zero-order-hold actuator commands.
+
+    Commands older than ``command_timeout`` seconds of sim time are dropped to zero effort.
+    Only 1-DoF joints (slide, hinge) are supported, so that qpos and qvel line up with the joints.
+    body_mass_scale: {body name: factor} applied to that body's mass and inertia (a mismatched plant).
+    """
+
+    def __init__(self, mjcf_path, initial_qpos=None, initial_qvel=None, command_timeout: float = 0.5,
+                 body_mass_scale: dict = None):
+        self.model = mujoco.MjModel.from_xml_path(str(mjcf_path))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        if any(int(t) not in (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)) for t in m.jnt_type):
+            raise ValueError(f'{mjcf_path}: only slide and hinge joints are supported')
+        self.joint_names = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt))
+        self.actuator_names = tuple(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) for a in range(m.nu))
+        self._qadr = np.array(m.jnt_qposadr)
+        self._vadr = np.array(m.jnt_dofadr)
+        limited = np.array(m.actuator_ctrllimited, dtype=bool)
+        self.ctrl_min = np.where(limited, m.actuator_ctrlrange[:, 0], -np.inf)
+        self.ctrl_max = np.where(limited, m.actuator_ctrlrange[:, 1], np.inf)
+        for body, factor in (body_mass_scale or {}).items():
+            b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+            if b < 0:
+                raise ValueError(f'body_mass_scale: the model has no body named {body!r}')
+            if not factor > 0:
+                raise ValueError(f'body_mass_scale.{body}: must be > 0, got {factor!r}')
+            m.body_mass[b] *= factor
+            m.body_inertia[b] *= factor
+        mujoco.mj_setConst(m, self.data)
+        self.initial_qpos = self._vector(initial_qpos, 'initial_qpos')
+        self.initial_qvel = self._vector(initial_qvel, 'initial_qvel')
+        self.command_timeout = float(command_timeout)
+        self._push_until = -np.inf
+        self.reset()
+
+    def _vector(self, values, name) -> np.ndarray:
+        if values is None or len(values) == 0:
+            return np.zeros(self.model.njnt)
+        v = np.asarray(values, dtype=float)
+        if v.shape != (self.model.njnt,) or not np.all(np.isfinite(v)):
+            raise ValueError(f'{name}: need {self.model.njnt} finite values ({", ".join(self.joint_names)}), '
+                             f'got {list(values)}')
+        return v
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self):
+        """Back to the initial state with zero command and no push; time keeps running (never jumps back)."""
+        t = self.data.time
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.time = t
+        self.data.qpos[self._qadr] = self.initial_qpos
+        self.data.qvel[self._vadr] = self.initial_qvel
+        self._command_time = -np.inf
+        self._push_until = -np.inf
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_command(self, values) -> np.ndarray:
+        """Hold ``values`` (one per actuator) from now on; returns what is applied, clipped to ctrlrange.
+
+        Raises CommandError for a wrong length or a non-finite entry; the previous command stays.
+        """
+        u = np.asarray(values, dtype=float).reshape(-1)
+        if u.size != self.model.nu:
+            raise CommandError(f'command has {u.size} values, the model has {self.model.nu} actuators '
+                               f'({", ".join(self.actuator_names)})')
+        bad = [self.actuator_names[i] for i in np.flatnonzero(~np.isfinite(u))]
+        if bad:
+            raise CommandError(f'command is not finite for {", ".join(bad)}: {u.tolist()}')
+        u = np.clip(u, self.ctrl_min, self.ctrl_max)
+        self.data.ctrl[:] = u
+        self._command_time = self.time
+        return u
+
+    def push(self, body: str, force, torque=(0.0, 0.0, 0.0), duration: float = 0.1):
+        """Apply a world-frame force [N] and torque [N m] at ``body``'s centre of mass for ``duration`` s."""
+        b = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, body)
+        if b <= 0:
+            raise ValueError(f'no movable body named {body!r}')
+        wrench = np.concatenate([np.asarray(force, float).reshape(3), np.asarray(torque, float).reshape(3)])
+        if not np.all(np.isfinite(wrench)) or not duration > 0:
+            raise ValueError('push needs a finite force and torque and a duration > 0')
+        self.data.xfrc_applied[:] = 0.0
+        self.data.xfrc_applied[b] = wrench
+        self._push_until = self.time + duration
+
+    def step(self, n: int = 1):
+        """Advance ``n`` timesteps, dropping stale commands and ended pushes."""
+        for _ in range(n):
+            if self.time - self._command_time > self.command_timeout:
+                self.data.ctrl[:] = 0.0
+            if self.time >= self._push_until:
+                self.data.xfrc_applied[:] = 0.0
+            mujoco.mj_step(self.model, self.data)
+
+    def state(self) -> JointState:
+        d = self.data
+        return JointState(self.time, self.joint_names, d.qpos[self._qadr].copy(), d.qvel[self._vadr].copy(),
+                          d.qfrc_actuator[self._vadr].copy())
+
+
+class Pacer:
+    """Keeps sim time at ``real_time_factor`` x wall-clock time (0 = as fast as possible)."""
+
+    def __init__(self, real_time_factor: float):
+        if real_time_factor < 0:
+            raise ValueError('real_time_factor must be >= 0')
+        self.factor = real_time_factor
+        self.restart(0.0)
+
+    def restart(self, sim_time: float):
+        self._wall0, self._sim0 = time.monotonic(), sim_time
+
+    def wait(self, sim_time: float):
+        """Sleep until the wall clock catches up with ``sim_time``."""
+        if self.factor > 0:
+            delay = self._wall0 + (sim_time - self._sim0) / self.factor - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
