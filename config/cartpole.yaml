@@ -12,3 +12,16 @@ sim_node:
     command_timeout: 0.5
     initial_qpos: [0.0, 0.0]
     initial_qvel: [0.0, 0.0]
+
+# Swing-up (Kelly 2017): move d = 1 m and invert in T = 2 s, |u| <= 20 N (MJCF), |x| <= 2 m, min ∫u² dt.
+planner_node:
+  ros__parameters:
+    method: hermite_simpson
+    knots: 50
+    horizon: 2.0
+    start: [0.0, 0.0, 0.0, 0.0]
+    goal: [1.0, 3.141592653589793, 0.0, 0.0]
+    state_lower: [-2.0, -.inf, -.inf, -.inf]
+    state_upper: [2.0, .inf, .inf, .inf]
+    R: [1.0]
+    solver: ipopt

@@ -74,7 +74,8 @@ def node_values(path, node: str) -> dict:
 class Param:
     """One parameter. kind: float, int, str, bool, floats, strs; or dict for a ``name.*`` group.
 
-    default None means required. check(value) returns an error text or None.
+    default None means required. check(value) returns an error text or None. nan_ok lets NaN through
+    (where NaN means "free", e.g. a goal component).
     """
 
     name: str
@@ -82,6 +83,7 @@ class Param:
     default: Any
     doc: str
     check: Optional[Callable[[Any], Optional[str]]] = None
+    nan_ok: bool = False
 
 
 def positive(v):
@@ -152,7 +154,7 @@ def validate(schema, values: dict, ignore=()) -> dict:
         except TypeError as e:
             errors.append(f'{p.name}: must be {e}, got {raw!r}')
             continue
-        if p.kind in ('float', 'floats') and any(math.isnan(v) for v in (value if p.kind == 'floats' else [value])):
+        if not p.nan_ok and p.kind in ('float', 'floats') and any(math.isnan(v) for v in (value if p.kind == 'floats' else [value])):
             errors.append(f'{p.name}: NaN is not allowed')
             continue
         problem = p.check(value) if p.check else None
@@ -164,3 +166,15 @@ def validate(schema, values: dict, ignore=()) -> dict:
         raise ParameterError('invalid parameters: ' + '; '.join(errors))
     return out
 
+
+
+def unflatten(flat: dict) -> dict:
+    """Dotted names back to nested dicts: {'ipopt.max_iter': 100} -> {'ipopt': {'max_iter': 100}}."""
+    tree = {}
+    for name, value in flat.items():
+        node = tree
+        *parents, leaf = name.split('.')
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[leaf] = value
+    return tree

@@ -1,0 +1,29 @@
+# Planar lunar lander: ROS 2 parameters for sim_node, planner_node and nmpc_node.
+# State order: [x, z, theta, x_dot, z_dot, theta_dot]; controls [main thrust (N), attitude torque (N m)].
+/**:
+  ros__parameters:
+    robot: lander
+    mjcf: models/lander.xml
+
+sim_node:
+  ros__parameters:
+    real_time_factor: 1.0
+    publish_rate: 100.0
+    command_timeout: 0.5
+    initial_qpos: [-5.0, 10.0, 0.0]
+    initial_qvel: [1.0, -0.5, 0.0]
+
+# Minimum-fuel soft landing on the pad at x = 0 with a free final time: touch down upright at rest,
+# never below the ground. Fuel = ∫ main thrust dt (plus a small torque penalty for a unique attitude plan).
+planner_node:
+  ros__parameters:
+    method: hermite_simpson
+    knots: 60
+    horizon: 0.0
+    time_bounds: [2.0, 40.0]
+    start: [-5.0, 10.0, 0.0, 1.0, -0.5, 0.0]
+    goal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    state_lower: [-.inf, 0.0, -1.0, -.inf, -.inf, -.inf]
+    state_upper: [.inf, .inf, 1.0, .inf, .inf, .inf]
+    fuel: [1.0, 0.0]
+    R: [0.0, 0.1]

@@ -1,0 +1,93 @@
+"""The optimal control problem, declared once, independent of how it is transcribed.
+
+    min   Φ(x(T), r_N) + ∫_0^T L(x, u, r(t)) dt
+    s.t.  x' = f(x, u),  x(0) = x0,  x(T) ∈ [goal_lb, goal_ub] (optional),
+          x_lb <= x <= x_ub,  u_lb <= u <= u_ub,  lb <= c(x, u) <= ub (path constraints),
+          T fixed, or free within T_bounds.
+
+x0, T (when fixed), the goal bounds and the reference r are given at solve time, so one transcribed
+and built solver serves every request of the same structure. r(t) is piecewise constant: r_k on
+interval k, r_N for the terminal cost.
+"""
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from .models import Model
+
+
+@dataclass
+class PathConstraint:
+    """lb <= fn(x, u) <= ub at every knot; fn returns a CasADi column of the size of lb."""
+
+    fn: Callable
+    lb: np.ndarray
+    ub: np.ndarray
+
+
+@dataclass(eq=False)
+class OCP:
+    """See the module docstring. Bounds are arrays of shape (nx,) or (nu,); +-inf means unbounded.
+
+    stage_cost: (x, u, r) -> scalar integrand L; terminal_cost: (x, r) -> scalar Φ, or None.
+    nr: size of the reference r fed to the costs (0 if they ignore it).
+    terminal_constraint: whether x(T) is bounded (the goal); NMPC problems usually rely on Φ instead.
+    """
+
+    model: Model
+    stage_cost: Callable
+    terminal_cost: Optional[Callable] = None
+    nr: int = 0
+    x_lb: Optional[np.ndarray] = None
+    x_ub: Optional[np.ndarray] = None
+    u_lb: Optional[np.ndarray] = None
+    u_ub: Optional[np.ndarray] = None
+    path: list = field(default_factory=list)
+    terminal_constraint: bool = True
+    free_time: bool = False
+    T_bounds: tuple = (0.0, np.inf)
+
+    def __post_init__(self):
+        m = self.model
+        self.x_lb = _vec(self.x_lb, m.nx, -np.inf)
+        self.x_ub = _vec(self.x_ub, m.nx, np.inf)
+        self.u_lb = np.maximum(_vec(self.u_lb, m.nu, -np.inf), m.u_min)
+        self.u_ub = np.minimum(_vec(self.u_ub, m.nu, np.inf), m.u_max)
+        if self.free_time and not 0 < self.T_bounds[0] < self.T_bounds[1] < np.inf:
+            raise ValueError(f'free final time needs finite bounds 0 < T_min < T_max, got {self.T_bounds}')
+
+
+def _vec(v, n, fill) -> np.ndarray:
+    if v is None:
+        return np.full(n, fill)
+    v = np.asarray(v, dtype=float).reshape(-1)
+    if v.size != n:
+        raise ValueError(f'bound has {v.size} entries, expected {n}')
+    return v
+
+
+def quadratic_cost(Q, R, c=None):
+    """L(x, u, r) = (x - x_r)' Q (x - x_r) + (u - u_r)' R (u - u_r) + c' u, with r = [x_r; u_r].
+
+    Q (nx,), R (nu,), c (nu,): diagonal weights and a linear control weight (e.g. fuel = thrust).
+    """
+    Q, R = ca.DM(np.asarray(Q, float)), ca.DM(np.asarray(R, float))
+    c = ca.DM.zeros(R.numel()) if c is None else ca.DM(np.asarray(c, float))
+    nx = Q.numel()
+
+    def L(x, u, r):
+        ex, eu = x - r[:nx], u - r[nx:]
+        return ca.dot(Q * ex, ex) + ca.dot(R * eu, eu) + ca.dot(c, u)
+    return L
+
+
+def quadratic_terminal(Qf):
+    """Φ(x, r) = (x - x_r)' Qf (x - x_r), with r = [x_r; u_r] as for ``quadratic_cost``."""
+    Qf = ca.DM(np.asarray(Qf, float))
+
+    def phi(x, r):
+        e = x - r[:Qf.numel()]
+        return ca.dot(Qf * e, e)
+    return phi

@@ -1,0 +1,137 @@
+"""Offline trajectory optimization for one robot: validate a request, transcribe, solve (solvers cached).
+
+The same core serves the planner node's service, ``nmpc-ros plan`` and the benchmarks.
+"""
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from . import problems, transcription
+from .config import Param, ParameterError, non_negative, one_of
+from .solvers import OCPSolver
+from .trajectory import Trajectory
+
+SCHEMA = problems.PROBLEM_SCHEMA + [
+    Param('method', 'str', 'hermite_simpson', 'default transcription: ' + ', '.join(transcription.METHODS),
+          one_of(*transcription.METHODS)),
+    Param('knots', 'int', 50, 'default number of intervals N'),
+    Param('max_knots', 'int', 400, 'largest N a request may ask for'),
+    Param('horizon', 'float', 2.0, 'default final time [s]; 0 = free final time within time_bounds', non_negative),
+    Param('time_bounds', 'floats', [], '[T_min, T_max] [s] allowed for a free final time ([] = fixed time only)'),
+    Param('start', 'floats', None, 'default initial state, state order'),
+    Param('goal', 'floats', None, 'default final state, state order (.nan = free component)', nan_ok=True),
+]
+
+MIN_KNOTS = 2
+MAX_DENSE = 100_000
+
+
+class PlanRequestError(ValueError):
+    """A request the planner refuses; the message says what is wrong."""
+
+
+@dataclass
+class Plan:
+    """The answer to a request: the trajectory (even on solver failure, for inspection) and a verdict."""
+
+    robot: str
+    method: str
+    trajectory: Trajectory
+    success: bool
+    message: str
+    dense: Optional[tuple] = None  # (t (M,), x (M, nx), u (M, nu)) through the method's interpolation
+
+    def to_json(self) -> dict:
+        tr = self.trajectory
+        return {'success': self.success, 'message': self.message, 'method': self.method, 'robot': self.robot,
+                't': tr.t.tolist(), 'x': tr.x.tolist(), 'u': tr.u.tolist(), 'cost': tr.cost,
+                'solve_time_s': tr.solve_time, 'iterations': tr.iterations}
+
+
+class Planner:
+    """Plans for the robot that ``params`` (validated against SCHEMA) describe."""
+
+    def __init__(self, params: dict):
+        self.p = params
+        self.model = problems.model_of(params)
+        self.start = self._state('start', params['start'], nan_ok=False, error=ParameterError)
+        self.goal = self._state('goal', params['goal'], nan_ok=True, error=ParameterError)
+        tb = params['time_bounds']
+        if tb and not (len(tb) == 2 and 0 < tb[0] < tb[1] < np.inf):
+            raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
+        if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
+            raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
+        if params['horizon'] == 0 and not tb:
+            raise ParameterError('horizon: 0 (free final time) needs time_bounds')
+        problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
+        self._solvers = {}
+
+    def _state(self, name, values, nan_ok, error):
+        v = np.asarray(values, dtype=float).reshape(-1)
+        if v.size != self.model.nx:
+            raise error(f'{name}: needs {self.model.nx} values ({", ".join(self.model.state_names)}), got {v.size}')
+        bad = np.isinf(v) | (np.isnan(v) if not nan_ok else False)
+        if np.any(bad):
+            raise error(f'{name}: must be finite{" or NaN (free)" if nan_ok else ""}, got {v.tolist()}')
+        return v
+
+    def solver_for(self, method: str, knots: int, free_time: bool) -> OCPSolver:
+        """The cached solver for this problem structure (built on first use, ~0.1 s)."""
+        key = (method, knots, free_time)
+        if key not in self._solvers:
+            p = self.p
+            ocp = problems.build_ocp(self.model, p, terminal_constraint=True, free_time=free_time,
+                                     T_bounds=p['time_bounds'] if free_time else (0.0, np.inf))
+            tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
+                                      degree=p['radau_degree'])
+            self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p))
+        return self._solvers[key]
+
+    def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0) -> Plan:
+        """Solve one request; None (or empty) takes the configured default. horizon 0 = free final time.
+
+        Raises PlanRequestError for a malformed request; a solver failure is a Plan with success False.
+        """
+        p = self.p
+        start = self.start if start is None or len(start) == 0 else self._state('start', start, False, PlanRequestError)
+        goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
+        method = method or p['method']
+        if method not in transcription.METHODS:
+            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(transcription.METHODS)}')
+        knots = knots or p['knots']
+        if not MIN_KNOTS <= knots <= p['max_knots']:
+            raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
+        horizon = p['horizon'] if horizon is None else float(horizon)
+        if not np.isfinite(horizon) or horizon < 0:
+            raise PlanRequestError(f'horizon: must be > 0 s, or 0 for a free final time; got {horizon}')
+        free = horizon == 0
+        if free and not p['time_bounds']:
+            raise PlanRequestError(f'horizon: 0 asks for a free final time, but {p["robot"]} has no time_bounds '
+                                   f'configured; give a horizon > 0 s (default {p["horizon"]} s)')
+        if not 0 <= dense_samples <= MAX_DENSE:
+            raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
+        try:
+            solver = self.solver_for(method, knots, free)
+        except ValueError as e:
+            raise PlanRequestError(str(e)) from e
+        T_guess = float(np.mean(p['time_bounds'])) if free else horizon
+        traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
+                            goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
+                            guess=self._guess(start, goal, T_guess, solver.transcription.ocp))
+        ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
+        message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
+                   if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')
+        dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
+        return Plan(p['robot'], method, traj, bool(ok), message, dense)
+
+    def _reference(self, goal):
+        """r = [goal (free components 0); zero control], for costs that weigh the distance to the goal."""
+        return np.concatenate([np.nan_to_num(goal), np.zeros(self.model.nu)])
+
+    def _guess(self, start, goal, T, ocp):
+        """Straight line from start to goal (free components stay put), controls mid-range or 0."""
+        end = np.where(np.isnan(goal), start, goal)
+        lo, hi = ocp.u_lb, ocp.u_ub
+        u_mid = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, 0.0)
+        return [0.0, T], np.vstack([start, end]), np.vstack([u_mid, u_mid]), T

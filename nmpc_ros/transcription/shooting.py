@@ -1,0 +1,32 @@
+"""What single and multiple shooting share: a piecewise-constant control and an integrator per interval,
+which is also how the solution is interpolated between knots."""
+import casadi as ca
+import numpy as np
+
+from .. import integrators
+from .base import Transcription
+
+
+class Shooting(Transcription):
+    """Controls held constant on each interval (u_N repeats u_{N-1}); ``integrator`` with ``steps``
+    sub-steps per interval carries the state and the running cost across it."""
+
+    def __init__(self, ocp, N, integrator: str = 'rk4', steps: int = 1):
+        if steps < 1:
+            raise ValueError(f'{self.name}: steps per interval must be >= 1, got {steps}')
+        self.integrate = integrators.get(integrator)
+        self.steps = steps
+        m = ocp.model
+        x, u, tau = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('tau')
+        flow, _ = self.integrate(lambda x_, u_: (m.f(x_, u_), 0), x, u, tau, steps)
+        self._flow = ca.Function('flow', [x, u, tau], [flow])
+        super().__init__(ocp, N)
+
+    def step(self, k, x, u, h):
+        """(x at the end of interval k, its running cost)."""
+        return self.integrate(self.rhs(k), x, u, h, self.steps)
+
+    def interpolate(self, traj, t):
+        k, tau = traj.interval(t)
+        x = self._flow.map(len(t))(traj.x[k].T, traj.u[k].T, tau[None, :])
+        return np.array(x).T, traj.u[k]
