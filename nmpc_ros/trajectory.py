@@ -44,7 +44,11 @@ class Trajectory:
         x, u = self.sample(t)
         return t, x, u
 
-    def interval(self, t):
-        """Index k of the interval [t_k, t_{k+1}] holding each time in ``t``, and the offset t - t_k."""
-        k = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, len(self.t) - 2)
+    def interval(self, t, side: str = 'right'):
+        """Index k of the interval holding each time in ``t``, and the offset t - t_k.
+
+        side 'right': intervals [t_k, t_{k+1}) (a knot starts its interval); 'left': (t_k, t_{k+1}]
+        (a knot ends its interval, as Radau's collocation points do). t = 0 is always in interval 0.
+        """
+        k = np.clip(np.searchsorted(self.t, t, side=side) - 1, 0, len(self.t) - 2)
         return k, t - self.t[k]

@@ -1,8 +1,8 @@
 """``nmpc-ros launch``: the project's nodes as separate processes, with one robot's parameters."""
 from . import processes
 
-NODES = {'sim': 'sim_node'}
-DEFAULT_NODES = ['sim']
+NODES = {'sim': 'sim_node', 'planner': 'planner_node'}
+DEFAULT_NODES = ['sim', 'planner']
 
 
 def add_parser(sub):

@@ -4,7 +4,7 @@ import sys
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, topics
+from . import echo, launch, plan, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -24,6 +24,7 @@ def parser() -> argparse.ArgumentParser:
     e.set_defaults(run=echo.run)
 
     launch.add_parser(sub)
+    plan.add_parser(sub)
     return p
 
 
@@ -33,7 +34,7 @@ def main(argv=None) -> int:
         return args.run(args)
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, TimeoutError) as e:
         print(f'nmpc-ros: {e}', file=sys.stderr)
         return 2
 

@@ -53,7 +53,7 @@ class Radau(Transcription):
         return X, U, {'Xc': ca.horzcat(*Xc), 'Uc': ca.horzcat(*Uc)}
 
     def interpolate(self, traj, t):
-        k, offset = traj.interval(t)
+        k, offset = traj.interval(t, side='left')
         N, d = self.N, self.degree
         s = offset / (traj.t[k + 1] - traj.t[k])
         xc = traj.raw['Xc'].T.reshape(N, d, -1)  # (N, d, nx)

@@ -1,0 +1,84 @@
+"""planner_node: offline trajectory optimization as the ~/plan_trajectory service.
+
+A successful plan is also published on ~/trajectory (transient-local: late subscribers get the last
+plan) and every request's outcome on /diagnostics. Requests are served one at a time in their own
+callback group: a request arriving during a solve waits for it, while the node's other callbacks keep
+running.
+"""
+import traceback
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.srv import PlanTrajectory
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from trajectory_msgs.msg import JointTrajectory
+
+from .. import planner
+from ..config import Param, non_negative
+from . import parameters
+from .messages import diagnostics, trajectory_msg
+from .runner import main_for
+
+SCHEMA = planner.SCHEMA + [
+    Param('trajectory_samples', 'int', 0, 'points of a plan published on ~/trajectory, resampled through '
+          "the method's interpolation (0 = the knots)", non_negative),
+]
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class PlannerNode(Node):
+    def __init__(self):
+        super().__init__('planner_node', allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        p = parameters.load(self, SCHEMA)
+        self.planner = planner.Planner(p)
+        self.samples = p['trajectory_samples']
+        self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.get_logger().info(f'planning for {p["robot"]} ({", ".join(self.planner.model.state_names)}); '
+                               f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
+
+    def on_plan(self, req, res):
+        joints = self.planner.model.joint_names
+        try:
+            plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
+                                     knots=req.knots or None, method=req.method or None,
+                                     dense_samples=req.dense_samples)
+        except planner.PlanRequestError as e:
+            return self._refuse(res, f'invalid request: {e}')
+        except Exception as e:  # a solver crash must not take the node down
+            self.get_logger().error(traceback.format_exc())
+            return self._refuse(res, f'solver error: {e}')
+        tr = plan.trajectory
+        res.success, res.message = plan.success, plan.message
+        res.trajectory = trajectory_msg(joints, tr.t, tr.x, tr.u)
+        if plan.dense is not None:
+            res.dense_trajectory = trajectory_msg(joints, *plan.dense)
+        res.cost, res.solve_time, res.iterations = float(tr.cost), float(tr.solve_time), int(tr.iterations)
+        if plan.success:
+            published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
+            self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
+        self._report('OK' if plan.success else 'ERROR', plan.message,
+                     {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon': f'{tr.T:.4f}', 'cost': tr.cost,
+                      'solve_time': f'{tr.solve_time:.4f}', 'iterations': tr.iterations})
+        return res
+
+    def _refuse(self, res, message):
+        self.get_logger().warn(message)
+        res.success, res.message = False, message
+        self._report('ERROR', message, {})
+        return res
+
+    def _report(self, level, message, values):
+        self.diag_pub.publish(diagnostics(f'{self.get_name()}: plan_trajectory', level, message, values,
+                                          stamp=self.get_clock().now().to_msg()))
+
+    def close(self):
+        pass
+
+
+main = main_for(PlannerNode)

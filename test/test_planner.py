@@ -1,0 +1,114 @@
+"""The planner core: the shipped problems, every method and solver, warm starts, request validation."""
+import numpy as np
+import pytest
+
+from cases import cartpole_planner, planner_for  # noqa: F401 (fixture)
+from nmpc_ros import config, planner, transcription
+
+
+def test_cartpole_swing_up_hermite_simpson(cartpole_planner):
+    plan = cartpole_planner.plan(method='hermite_simpson', knots=50)
+    tr = plan.trajectory
+    assert plan.success, plan.message
+    assert np.allclose(tr.x[0], [0, 0, 0, 0], atol=1e-9)
+    assert np.allclose(tr.x[-1], [1, np.pi, 0, 0], atol=1e-6)
+    assert np.max(np.abs(tr.u)) <= 20 + 1e-6
+    assert np.max(np.abs(tr.x[:, 0])) <= 2 + 1e-6
+
+
+@pytest.mark.parametrize('method', list(transcription.METHODS))
+def test_every_method_swings_the_cartpole_up(cartpole_planner, method):
+    plan = cartpole_planner.plan(method=method, knots=25)
+    assert plan.success, plan.message
+    assert np.allclose(plan.trajectory.x[-1], [1, np.pi, 0, 0], atol=1e-5)
+    # the finest solution (HS / Radau, N = 100) costs 58.81; coarse grids land within a few percent
+    assert plan.trajectory.cost == pytest.approx(58.81, rel=0.03)
+
+
+@pytest.mark.parametrize('robot', ['pendulum', 'quadrotor', 'lander'])
+def test_shipped_problems_reach_their_goal_within_bounds(robot):
+    pl = planner_for(robot)
+    plan = pl.plan()
+    tr, ocp = plan.trajectory, pl.solver_for(pl.p['method'], pl.p['knots'], pl.p['horizon'] == 0).transcription.ocp
+    assert plan.success, plan.message
+    assert np.allclose(tr.x[-1], pl.goal, atol=1e-5)
+    assert np.all(tr.u >= ocp.u_lb - 1e-6) and np.all(tr.u <= ocp.u_ub + 1e-6)
+    assert np.all(tr.x >= ocp.x_lb - 1e-6) and np.all(tr.x <= ocp.x_ub + 1e-6)
+
+
+def test_lander_free_final_time_is_within_its_bounds():
+    pl = planner_for('lander')
+    plan = pl.plan(horizon=0.0)
+    lo, hi = pl.p['time_bounds']
+    assert plan.success and lo < plan.trajectory.T < hi
+
+
+def test_quadrotor_flips():
+    plan = planner_for('quadrotor').plan()
+    theta = plan.trajectory.x[:, 2]
+    assert plan.success and theta[-1] == pytest.approx(2 * np.pi, abs=1e-6) and np.all(np.diff(theta) > -0.05)
+
+
+@pytest.mark.parametrize('solver', ['fatrop', 'sqpmethod'])
+def test_other_solvers_find_the_ipopt_optimum(cartpole_planner, solver):
+    reference = cartpole_planner.plan(method='multiple_shooting', knots=30).trajectory
+    plan = planner_for('cartpole', solver=solver).plan(method='multiple_shooting', knots=30)
+    assert plan.success, plan.message
+    assert plan.trajectory.cost == pytest.approx(reference.cost, rel=1e-5)
+    assert np.allclose(plan.trajectory.x, reference.x, atol=1e-4)
+
+
+def test_warm_start_from_a_previous_solution_needs_fewer_iterations(cartpole_planner):
+    solver = cartpole_planner.solver_for('hermite_simpson', 30, False)
+    cold = cartpole_planner.plan(method='hermite_simpson', knots=30).trajectory
+    warm = solver.solve([0, 0, 0, 0], T=2.0, goal_lb=[1, np.pi, 0, 0], goal_ub=[1, np.pi, 0, 0],
+                        reference=np.zeros(5), guess=(cold.t, cold.x, cold.u, cold.T))
+    assert warm.success and warm.iterations < cold.iterations
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+
+
+def test_dense_samples_follow_the_method_interpolation(cartpole_planner):
+    plan = cartpole_planner.plan(method='hermite_simpson', knots=20, dense_samples=101)
+    t, x, u = plan.dense
+    assert t.shape == (101,) and x.shape == (101, 4) and u.shape == (101, 1)
+    assert np.allclose(x[[0, -1]], plan.trajectory.x[[0, -1]], atol=1e-9)
+
+
+@pytest.mark.parametrize('request_, words', [
+    (dict(start=[0, 0]), 'start: needs 4 values'),
+    (dict(start=[0, np.nan, 0, 0]), 'start: must be finite'),
+    (dict(goal=[1, 2, 3]), 'goal: needs 4 values'),
+    (dict(goal=[1, np.inf, 0, 0]), 'goal: must be finite or NaN'),
+    (dict(horizon=-1.0), 'horizon: must be > 0'),
+    (dict(horizon=float('nan')), 'horizon: must be > 0'),
+    (dict(horizon=0.0), 'no time_bounds'),
+    (dict(method='collocation'), "method: unknown 'collocation'"),
+    (dict(knots=1), 'knots: 1 is out of range'),
+    (dict(knots=100000), 'out of range'),
+    (dict(dense_samples=-1), 'dense_samples'),
+])
+def test_malformed_requests_are_refused_with_a_reason(cartpole_planner, request_, words):
+    with pytest.raises(planner.PlanRequestError, match=words.replace('(', r'\(')):
+        cartpole_planner.plan(**request_)
+
+
+def test_fatrop_with_a_collocation_method_is_refused():
+    with pytest.raises(planner.PlanRequestError, match='fatrop needs'):
+        planner_for('cartpole', solver='fatrop').plan(method='trapezoidal', knots=10)
+
+
+def test_goal_components_can_be_left_free(cartpole_planner):
+    plan = cartpole_planner.plan(goal=[np.nan, np.pi, 0, 0], knots=30)
+    assert plan.success and plan.trajectory.cost < cartpole_planner.plan(knots=30).trajectory.cost
+
+
+def test_bad_configuration_is_refused_at_start_up():
+    values = config.node_values(config.robot_file('cartpole'), 'planner_node')
+    with pytest.raises(config.ParameterError, match="unknown parameter 'knotz'"):
+        config.validate(planner.SCHEMA, dict(values, knotz=3))
+    with pytest.raises(config.ParameterError, match='solver: must be one of'):
+        config.validate(planner.SCHEMA, dict(values, solver='snopt'))
+    with pytest.raises(config.ParameterError, match='Q: needs 4 values'):
+        planner.Planner(config.validate(planner.SCHEMA, dict(values, Q=[1.0])))
+    with pytest.raises(config.ParameterError, match='start: needs 4 values'):
+        planner.Planner(config.validate(planner.SCHEMA, dict(values, start=[0.0])))
