@@ -25,3 +25,26 @@ planner_node:
     state_upper: [2.0, .inf, .inf, .inf]
     R: [1.0]
     solver: ipopt
+
+# NMPC (multiple shooting, RK4): N = 40 steps of 0.05 s, Q on the error to the setpoint, terminal 10 Q.
+nmpc_node:
+  ros__parameters:
+    mode: setpoint
+    rate: 50.0
+    horizon_steps: 40
+    dt: 0.05
+    setpoint: [0.0, 3.141592653589793, 0.0, 0.0]
+    state_lower: [-2.0, -.inf, -.inf, -.inf]
+    state_upper: [2.0, .inf, .inf, .inf]
+    Q: [10.0, 10.0, 0.1, 0.1]
+    R: [0.01]
+    Qf: [100.0, 100.0, 1.0, 1.0]
+    solver: fatrop
+    solver_options:
+      fatrop:
+        max_iter: 50
+    wrap_angles: [hinge]
+    state_timeout: 0.2
+    tvlqr_Q: [10.0, 10.0, 1.0, 1.0]
+    tvlqr_R: [0.1]
+    plan_horizon: 2.0

@@ -34,6 +34,8 @@ class OCP:
     stage_cost: (x, u, r) -> scalar integrand L; terminal_cost: (x, r) -> scalar Φ, or None.
     nr: size of the reference r fed to the costs (0 if they ignore it).
     terminal_constraint: whether x(T) is bounded (the goal); NMPC problems usually rely on Φ instead.
+    state_bound_penalty: 0 keeps the state bounds hard; w > 0 makes them soft, adding
+    w·Σ(max(0, x - x_ub)² + max(0, x_lb - x)²) to L (NMPC: a disturbed state never makes it infeasible).
     """
 
     model: Model
@@ -48,6 +50,7 @@ class OCP:
     terminal_constraint: bool = True
     free_time: bool = False
     T_bounds: tuple = (0.0, np.inf)
+    state_bound_penalty: float = 0.0
 
     def __post_init__(self):
         m = self.model
@@ -55,6 +58,8 @@ class OCP:
         self.x_ub = _vec(self.x_ub, m.nx, np.inf)
         self.u_lb = np.maximum(_vec(self.u_lb, m.nu, -np.inf), m.u_min)
         self.u_ub = np.minimum(_vec(self.u_ub, m.nu, np.inf), m.u_max)
+        if self.state_bound_penalty < 0:
+            raise ValueError('state_bound_penalty must be >= 0')
         if self.free_time and not 0 < self.T_bounds[0] < self.T_bounds[1] < np.inf:
             raise ValueError(f'free final time needs finite bounds 0 < T_min < T_max, got {self.T_bounds}')
 
@@ -91,3 +96,13 @@ def quadratic_terminal(Qf):
         e = x - r[:Qf.numel()]
         return ca.dot(Qf * e, e)
     return phi
+
+
+def bound_violation(x, lb, ub):
+    """Σ max(0, x - ub)² + max(0, lb - x)² over the finite bounds (a CasADi scalar)."""
+    total = 0
+    for i in np.flatnonzero(np.isfinite(ub)):
+        total += ca.fmax(0, x[int(i)] - ub[i]) ** 2
+    for i in np.flatnonzero(np.isfinite(lb)):
+        total += ca.fmax(0, lb[i] - x[int(i)]) ** 2
+    return total

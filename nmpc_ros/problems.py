@@ -47,7 +47,8 @@ def model_of(p: dict) -> models.Model:
     return models.load(p['robot'], path)
 
 
-def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False, T_bounds=(0.0, np.inf)) -> OCP:
+def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False, T_bounds=(0.0, np.inf),
+              state_bound_penalty: float = 0.0) -> OCP:
     """The OCP the parameters describe; its reference is r = [x_ref; u_ref] (nx + nu)."""
     nx, nu = model.nx, model.nu
     Q, R, fuel = vector(p, 'Q', nx, 0.0), vector(p, 'R', nu, 0.0), vector(p, 'fuel', nu, 0.0)
@@ -58,7 +59,8 @@ def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False
     return OCP(model, quadratic_cost(Q, R, fuel), None if Qf is None else quadratic_terminal(Qf), nr=nx + nu,
                x_lb=vector(p, 'state_lower', nx, -np.inf), x_ub=vector(p, 'state_upper', nx, np.inf),
                u_lb=vector(p, 'control_lower', nu, -np.inf), u_ub=vector(p, 'control_upper', nu, np.inf),
-               terminal_constraint=terminal_constraint, free_time=free_time, T_bounds=tuple(T_bounds))
+               terminal_constraint=terminal_constraint, free_time=free_time, T_bounds=tuple(T_bounds),
+               state_bound_penalty=state_bound_penalty)
 
 
 def solver_options(p: dict) -> dict:

@@ -59,6 +59,25 @@ class Model:
         u = ca.SX.sym('u', self.nu)
         return ca.Function('f_' + self.name, [x, u], [ca.vertcat(self.dynamics(x, u))], ['x', 'u'], ['xdot'])
 
+    def state_from_joints(self, names, positions, velocities) -> np.ndarray:
+        """The state x (nx,) from joint names and their positions/velocities, in any order.
+
+        Raises ValueError naming a missing joint, a length mismatch, or a non-finite value.
+        """
+        names = list(names)
+        if len(positions) != len(names) or len(velocities) != len(names):
+            raise ValueError(f'{len(names)} names but {len(positions)} positions and {len(velocities)} velocities')
+        index = {n: i for i, n in enumerate(names)}
+        missing = [j for j in self.joint_names if j not in index]
+        if missing:
+            raise ValueError(f'joint {", ".join(missing)} missing (got {", ".join(names) or "none"})')
+        rows = [index[j] for j in self.joint_names]
+        x = np.concatenate([np.asarray(positions, float)[rows], np.asarray(velocities, float)[rows]])
+        bad = [self.state_names[i] for i in np.flatnonzero(~np.isfinite(x))]
+        if bad:
+            raise ValueError(f'non-finite {", ".join(bad)}')
+        return x
+
     def xdot(self, x, u) -> np.ndarray:
         """Numeric x' for x (nx,), u (nu,) -> (nx,)."""
         return np.asarray(self.f(x, u)).reshape(-1)

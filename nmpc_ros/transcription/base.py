@@ -4,12 +4,12 @@ stage order, the NLP dictionary, initial guesses and reading a solution back.
 A subclass implements ``_transcribe(h)`` (its variables, defects and cost quadrature, stage by stage)
 and ``interpolate(trajectory, t)`` (its own continuous representation of the solution).
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
 
-from ..ocp import OCP
+from ..ocp import OCP, bound_violation
 
 
 @dataclass
@@ -21,6 +21,32 @@ class Var:
     sym: ca.SX
     lb: np.ndarray
     ub: np.ndarray
+
+
+@dataclass
+class Con:
+    """A block of constraints lb <= expr <= ub belonging to time s·T."""
+
+    expr: ca.SX
+    lb: np.ndarray
+    ub: np.ndarray
+    s: float
+
+
+def _shift_index(blocks, N) -> np.ndarray:
+    """Row permutation moving every block to the block of the same rank one interval later (s + 1/N);
+    blocks with no such successor (the last interval, T) keep their own rows."""
+    starts = np.cumsum([0] + [b.lb.size for b in blocks])
+    at = {}
+    for i, b in enumerate(blocks):
+        at.setdefault(round(b.s * N * 1e6), []).append(i)
+    index = []
+    for key, ids in at.items():
+        later = at.get(key + 10 ** 6, [])
+        for rank, i in enumerate(ids):
+            j = later[rank] if rank < len(later) and blocks[later[rank]].lb.size == blocks[i].lb.size else i
+            index.append((starts[i], np.arange(starts[j], starts[j + 1])))
+    return np.concatenate([rows for _, rows in sorted(index, key=lambda r: r[0])]) if index else np.zeros(0, int)
 
 
 class Transcription:
@@ -46,22 +72,23 @@ class Transcription:
         self.T = self._new('T', 1.0, 1, ocp.T_bounds[0], ocp.T_bounds[1]) if ocp.free_time else self.p_T
         self.J = 0
         X, U, extras = self._transcribe(self.T / N)
-        self.stage(X[N], U[N])
+        self.stage(X[N], U[N], 1.0)
         if ocp.terminal_cost is not None:
             self.J += ocp.terminal_cost(X[N], self.p_r[N])
-        start = sum(e[0].numel() for e in self._g)
+        start = sum(c.lb.size for c in self._g)
         if ocp.terminal_constraint:
-            self._add_g(X[N], -np.inf, np.inf)
+            self._add_g(X[N], -np.inf, np.inf, 1.0)
         self.terminal_rows = slice(start, start + (m.nx if ocp.terminal_constraint else 0))
 
         w = ca.vertcat(*[v.sym for v in self._vars])
         p = ca.vertcat(self.p_x0, self.p_T, *self.p_r)
-        g = ca.vertcat(*[e for e, _, _ in self._g]) if self._g else ca.SX(0, 1)
+        g = ca.vertcat(*[c.expr for c in self._g]) if self._g else ca.SX(0, 1)
         self.nlp = {'x': w, 'p': p, 'f': self.J, 'g': g}
         self.lbw = np.concatenate([v.lb for v in self._vars])
         self.ubw = np.concatenate([v.ub for v in self._vars])
-        self.lbg = np.concatenate([lb for _, lb, _ in self._g]) if self._g else np.zeros(0)
-        self.ubg = np.concatenate([ub for _, _, ub in self._g]) if self._g else np.zeros(0)
+        self.lbg = np.concatenate([c.lb for c in self._g]) if self._g else np.zeros(0)
+        self.ubg = np.concatenate([c.ub for c in self._g]) if self._g else np.zeros(0)
+        self._shift_w, self._shift_g = _shift_index(self._vars, N), _shift_index(self._g, N)
         self.equality = [bool(a == b) for a, b in zip(self.lbg, self.ubg)]
         self._extra_names = list(extras)
         self._read = ca.Function('read', [w, p], [self.T, ca.horzcat(*X), ca.horzcat(*U), *extras.values()])
@@ -74,42 +101,52 @@ class Transcription:
         return sym
 
     def state(self, s) -> ca.SX:
-        """A state variable at time s·T, within the state bounds."""
-        return self._new('x', s, self.ocp.model.nx, self.ocp.x_lb, self.ocp.x_ub)
+        """A state variable at time s·T, within the state bounds (unless they are soft)."""
+        hard = self.ocp.state_bound_penalty == 0
+        return self._new('x', s, self.ocp.model.nx, self.ocp.x_lb if hard else -np.inf,
+                         self.ocp.x_ub if hard else np.inf)
 
     def control(self, s) -> ca.SX:
         """A control variable at time s·T, within the control bounds."""
         return self._new('u', s, self.ocp.model.nu, self.ocp.u_lb, self.ocp.u_ub)
 
-    def _add_g(self, expr, lb, ub):
+    def _add_g(self, expr, lb, ub, s):
         n = expr.numel()
-        self._g.append((expr, np.broadcast_to(lb, (n,)).astype(float), np.broadcast_to(ub, (n,)).astype(float)))
+        self._g.append(Con(expr, np.broadcast_to(lb, (n,)).astype(float), np.broadcast_to(ub, (n,)).astype(float),
+                           s))
 
-    def equal(self, expr):
-        """Constraint expr = 0."""
-        self._add_g(expr, 0.0, 0.0)
+    def equal(self, expr, s):
+        """Constraint expr = 0, belonging to time s·T."""
+        self._add_g(expr, 0.0, 0.0, s)
 
     def initial_state(self, x):
-        """x(0) = x0 (the parameter)."""
-        self.equal(x - self.p_x0)
+        """x(0) = x0 (the parameter). The bounds of x(0) are dropped: x0 is given, not chosen."""
+        var = next(v for v in self._vars if v.sym is x)
+        var.lb, var.ub = np.full_like(var.lb, -np.inf), np.full_like(var.ub, np.inf)
+        self.equal(x - self.p_x0, 0.0)
 
-    def stage(self, x, u):
+    def stage(self, x, u, s):
         """Constraints at a knot: path constraints, and the state bounds when x is an expression of the
         decision variables (single shooting). Call knot by knot, before the defects leading on."""
-        if x is not self.p_x0 and not any(v.sym is x for v in self._vars):
+        hard = self.ocp.state_bound_penalty == 0
+        if hard and x is not self.p_x0 and not any(v.sym is x for v in self._vars):
             lo, hi = self.ocp.x_lb, self.ocp.x_ub
             rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
             if rows.size:
-                self._add_g(x[rows.tolist()], lo[rows], hi[rows])
+                self._add_g(x[rows.tolist()], lo[rows], hi[rows], s)
         for c in self.ocp.path:
-            self._add_g(ca.vertcat(c.fn(x, u)), c.lb, c.ub)
+            self._add_g(ca.vertcat(c.fn(x, u)), c.lb, c.ub, s)
 
     def f(self, x, u):
         return self.ocp.model.f(x, u)
 
     def L(self, x, u, k):
-        """Running-cost integrand on interval k."""
-        return self.ocp.stage_cost(x, u, self.p_r[k])
+        """Running-cost integrand on interval k (with the soft state-bound penalty, if any)."""
+        ocp = self.ocp
+        L = ocp.stage_cost(x, u, self.p_r[k])
+        if ocp.state_bound_penalty > 0:
+            L += ocp.state_bound_penalty * bound_violation(x, ocp.x_lb, ocp.x_ub)
+        return L
 
     def rhs(self, k):
         """(x, u) -> (x', L) on interval k, for the integrators."""
@@ -145,6 +182,12 @@ class Transcription:
                 parts.append([np.interp(v.s * T, t, data[:, i]) for i in range(data.shape[1])])
         w = np.concatenate(parts)
         return np.clip(w, self.lbw, self.ubw)
+
+    def shift(self, traj):
+        """A copy of ``traj`` whose primal and dual solution are moved one interval earlier (the last
+        interval repeated): the warm start of the next receding-horizon step."""
+        return replace(traj, w=traj.w[self._shift_w], lam_x=traj.lam_x[self._shift_w],
+                       lam_g=traj.lam_g[self._shift_g])
 
     def read(self, w, p) -> dict:
         """T, knot states X (N+1, nx), knot controls U (N+1, nu) and the extras, from a primal solution."""

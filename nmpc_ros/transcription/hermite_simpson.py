@@ -23,12 +23,12 @@ class HermiteSimpson(Transcription):
         u = self.control(0.0)
         X, U, Xm, Um = [x], [u], [], []
         for k in range(N):
-            self.stage(x, u)
+            self.stage(x, u, k / N)
             xm, um = self.state((k + 0.5) / N), self.control((k + 0.5) / N)
             x1, u1 = self.state((k + 1) / N), self.control((k + 1) / N)
             f0, fm, f1 = self.f(x, u), self.f(xm, um), self.f(x1, u1)
-            self.equal(xm - (x + x1) / 2 - h / 8 * (f0 - f1))
-            self.equal(x1 - x - h / 6 * (f0 + 4 * fm + f1))
+            self.equal(xm - (x + x1) / 2 - h / 8 * (f0 - f1), (k + 0.5) / N)
+            self.equal(x1 - x - h / 6 * (f0 + 4 * fm + f1), (k + 1) / N)
             self.J += h / 6 * (self.L(x, u, k) + 4 * self.L(xm, um, k) + self.L(x1, u1, k))
             Xm.append(xm)
             Um.append(um)

@@ -12,11 +12,11 @@ class MultipleShooting(Shooting):
         X, U = [x], []
         for k in range(self.N):
             u = self.control(k / self.N)
-            self.stage(x, u)
+            self.stage(x, u, k / self.N)
             x_end, q = self.step(k, x, u, h)
             self.J += q
             x = self.state((k + 1) / self.N)
-            self.equal(x - x_end)
+            self.equal(x - x_end, (k + 1) / self.N)
             X.append(x)
             U.append(u)
         U.append(U[-1])

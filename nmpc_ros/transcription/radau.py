@@ -40,10 +40,10 @@ class Radau(Transcription):
                 xs.append(self.state((k + self.tau[i]) / N))
             if k == 0:
                 U.append(sum(float(c) * u for c, u in zip(self.u_at_0, us)))
-            self.stage(x, U[-1])
+            self.stage(x, U[-1], k / N)
             for i in range(1, d + 1):
                 slope = sum(float(self.C[j, i - 1]) * xs[j] for j in range(d + 1))
-                self.equal(slope - h * self.f(xs[i], us[i - 1]))
+                self.equal(slope - h * self.f(xs[i], us[i - 1]), (k + self.tau[i]) / N)
                 self.J += h * float(self.B[i - 1]) * self.L(xs[i], us[i - 1], k)
             Xc += xs[1:]
             Uc += us

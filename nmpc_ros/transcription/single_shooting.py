@@ -11,7 +11,7 @@ class SingleShooting(Shooting):
         X, U = [x], []
         for k in range(self.N):
             u = self.control(k / self.N)
-            self.stage(x, u)
+            self.stage(x, u, k / self.N)
             x, q = self.step(k, x, u, h)
             self.J += q
             X.append(x)

@@ -17,9 +17,9 @@ class Trapezoidal(Transcription):
         u = self.control(0.0)
         X, U = [x], [u]
         for k in range(self.N):
-            self.stage(x, u)
+            self.stage(x, u, k / self.N)
             x1, u1 = self.state((k + 1) / self.N), self.control((k + 1) / self.N)
-            self.equal(x1 - x - h / 2 * (self.f(x, u) + self.f(x1, u1)))
+            self.equal(x1 - x - h / 2 * (self.f(x, u) + self.f(x1, u1)), (k + 1) / self.N)
             self.J += h / 2 * (self.L(x, u, k) + self.L(x1, u1, k))
             x, u = x1, u1
             X.append(x)

@@ -1,0 +1,30 @@
+"""Linearization and the continuous-time algebraic Riccati equation (LQR), numpy only."""
+import casadi as ca
+import numpy as np
+
+
+def jacobians(model):
+    """A CasADi Function (x, u) -> (A = ∂f/∂x (nx, nx), B = ∂f/∂u (nx, nu))."""
+    x, u = ca.SX.sym('x', model.nx), ca.SX.sym('u', model.nu)
+    f = model.f(x, u)
+    return ca.Function('AB', [x, u], [ca.jacobian(f, x), ca.jacobian(f, u)])
+
+
+def care(A, B, Q, R) -> np.ndarray:
+    """The stabilizing solution P of A'P + PA - P B R⁻¹ B' P + Q = 0, from the stable invariant subspace
+    of the Hamiltonian matrix. Raises ValueError if (A, B) cannot be stabilized."""
+    n = A.shape[0]
+    Rinv = np.linalg.inv(R)
+    H = np.block([[A, -B @ Rinv @ B.T], [-Q, -A.T]])
+    w, V = np.linalg.eig(H)
+    stable = V[:, w.real < 0]
+    if stable.shape[1] != n:
+        raise ValueError('no stabilizing Riccati solution (is the linearization stabilizable?)')
+    P = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    return (P + P.T) / 2
+
+
+def lqr_gain(A, B, Q, R):
+    """(K, P) of the infinite-horizon LQR u = -K x for x' = A x + B u."""
+    P = care(A, B, Q, R)
+    return np.linalg.solve(R, B.T @ P), P

@@ -1,0 +1,71 @@
+"""Receding-horizon NMPC on the same OCP/transcription/solver core as the planner.
+
+Each step solves min Σ-integrated (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) over N intervals of dt
+(plus a terminal cost), starting at the measured state, warm-started by the previous solution shifted by
+one interval. Schemes: a full solve (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP
+step per control period, warm-started with the previous primal and dual solution).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import problems, transcription
+from ..solvers import OCPSolver, merge
+
+RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp'}
+
+
+@dataclass
+class StepResult:
+    """One control step: u (nu,), solver verdict and statistics, and the predicted horizon."""
+
+    u: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    solve_time: float
+    cost: float
+    trajectory: object  # Trajectory of the horizon (t from 0), or None
+
+
+class NMPC:
+    """N steps of dt [s] on ``model``; ``params`` as validated by nmpc_node's schema (Q, R, Qf, bounds,
+    solver, solver_options, method, integrator...)."""
+
+    def __init__(self, model, params: dict, N: int, dt: float, method: str = 'multiple_shooting'):
+        self.model, self.N, self.dt = model, N, dt
+        ocp = problems.build_ocp(model, params, terminal_constraint=False,
+                                 state_bound_penalty=params['state_bound_penalty'])
+        tr = transcription.create(method, ocp, N, integrator=params['integrator'], steps=params['integrator_steps'],
+                                  degree=params['radau_degree'])
+        solver = params['solver']
+        options = problems.solver_options(params)
+        self.rti = solver == 'rti'
+        if self.rti:
+            solver, options = 'sqpmethod', merge(RTI_OPTIONS, options)
+        self.solver = OCPSolver(tr, solver, options)
+        self.ocp = ocp
+        self.previous = None
+
+    def reset(self):
+        """Forget the warm start (e.g. after a jump in the state or the reference)."""
+        self.previous = None
+
+    def horizon_times(self, t0: float) -> np.ndarray:
+        """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
+        return t0 + self.dt * np.arange(self.N + 1)
+
+    def step(self, x, x_ref, u_ref) -> StepResult:
+        """Solve from state x (nx,) for references x_ref (N+1, nx), u_ref (N+1, nu) at the horizon's knots."""
+        reference = np.hstack([x_ref, u_ref])
+        prev = self.previous
+        if prev is None:
+            guess = ([0.0, self.N * self.dt], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], self.N * self.dt)
+            sol = self.solver.solve(x, T=self.N * self.dt, reference=reference, guess=guess)
+        else:
+            sol = self.solver.solve(x, T=self.N * self.dt, reference=reference, warm=self.solver.transcription.shift(prev))
+        ok = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x)) and (sol.success or self.rti)
+        if ok:
+            self.previous = sol
+        return StepResult(sol.u[0].copy(), bool(ok), sol.status, sol.iterations, sol.solve_time, sol.cost,
+                          sol if ok else None)

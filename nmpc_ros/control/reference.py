@@ -1,0 +1,46 @@
+"""References for the controllers: a fixed setpoint, or a planned trajectory held at its end."""
+import numpy as np
+
+
+class Setpoint:
+    """x_ref (nx,), u_ref (nu,) at all times."""
+
+    def __init__(self, x_ref, u_ref):
+        self.x_ref, self.u_ref = np.asarray(x_ref, float), np.asarray(u_ref, float)
+
+    def at(self, t):
+        """(x_ref (len(t), nx), u_ref (len(t), nu)) at times t [s]."""
+        n = len(np.atleast_1d(t))
+        return np.tile(self.x_ref, (n, 1)), np.tile(self.u_ref, (n, 1))
+
+
+class PlanReference:
+    """A plan given by samples t (M,), x (M, nx), u (M, nu), interpolated linearly; before t[0] and after
+    t[-1] it holds the first and last sample (a plan ends at rest at its goal)."""
+
+    def __init__(self, t, x, u):
+        self.t, self.x, self.u = np.asarray(t, float), np.atleast_2d(x).astype(float), np.atleast_2d(u).astype(float)
+        if self.t.ndim != 1 or len(self.t) < 2 or np.any(np.diff(self.t) <= 0):
+            raise ValueError('a plan needs at least 2 samples at increasing times')
+        if len(self.x) != len(self.t) or len(self.u) != len(self.t):
+            raise ValueError('a plan needs one state and one control per sample time')
+        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.u))):
+            raise ValueError('a plan must be finite')
+
+    @property
+    def T(self) -> float:
+        return float(self.t[-1])
+
+    def at(self, t):
+        t = np.atleast_1d(np.asarray(t, float))
+        interp = lambda v: np.stack([np.interp(t, self.t, v[:, i]) for i in range(v.shape[1])], axis=1)  # noqa: E731
+        return interp(self.x), interp(self.u)
+
+
+def wrap_near(x, x_ref, angles) -> np.ndarray:
+    """x with the components ``angles`` (indices) moved by multiples of 2π to within π of x_ref."""
+    x = np.array(x, float)
+    if len(angles):
+        d = x[angles] - x_ref[angles]
+        x[angles] = x_ref[angles] + (d + np.pi) % (2 * np.pi) - np.pi
+    return x

@@ -1,0 +1,141 @@
+"""The control loop with its safety rules, independent of ROS: one call per control period turns the
+latest state into a command that is always finite and within the actuator limits.
+
+Modes: setpoint (NMPC to a fixed state), track (NMPC along a plan), tvlqr (TVLQR along a plan),
+open_loop (replay the plan's controls; a baseline that shows why feedback is needed).
+Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR.
+A failed NMPC solve -> the previous solution shifted to now while it lasts (WARN), then the safe
+command (ERROR). Every command is clamped to the limits; a non-finite one becomes the safe command.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .nmpc import NMPC
+from .reference import PlanReference, Setpoint, wrap_near
+from .tvlqr import TVLQR
+
+MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
+
+
+@dataclass
+class Command:
+    """The outcome of one control period."""
+
+    u: np.ndarray
+    level: str                    # 'OK', 'WARN' or 'ERROR'
+    message: str
+    solve_time: float = 0.0       # [s], 0 when nothing was solved
+    iterations: int = 0
+    cost: float = float('nan')
+    prediction: object = None     # (t (N+1,), x (N+1, nx), u (N+1, nu)) of the NMPC horizon, absolute t
+
+
+@dataclass
+class Window:
+    """Recent per-step figures for diagnostics."""
+
+    solve_times: list = field(default_factory=list)
+    iterations: list = field(default_factory=list)
+    step_times: list = field(default_factory=list)
+    misses: int = 0
+
+    def summary(self) -> dict:
+        st, dt = np.array(self.solve_times), np.diff(self.step_times)
+        return {'solve_time_median': float(np.median(st)) if st.size else 0.0,
+                'solve_time_max': float(st.max()) if st.size else 0.0,
+                'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
+                'rate': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
+
+
+class ControlLoop:
+    """See the module docstring. ``params``: nmpc_node's validated parameters; ``model``: the robot."""
+
+    def __init__(self, model, params: dict):
+        self.model, self.p = model, params
+        self.mode = params['mode']
+        self.period = 1.0 / params['rate']
+        self.angles = [model.state_names.index(j) for j in params['wrap_angles']]
+        self.nmpc = None
+        if self.mode in ('setpoint', 'track'):
+            self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
+            self.u_lb, self.u_ub = self.nmpc.ocp.u_lb, self.nmpc.ocp.u_ub
+        else:
+            self.u_lb, self.u_ub = model.u_min, model.u_max
+        self.safe = np.clip(np.asarray(params['safe_command'] or np.zeros(model.nu), float), self.u_lb, self.u_ub)
+        self.setpoint = Setpoint(params['setpoint'], params['setpoint_control'] or np.zeros(model.nu))
+        self.plan, self.plan_start, self.tvlqr = None, 0.0, None
+        self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
+        self.window = Window()
+
+    @property
+    def needs_plan(self) -> bool:
+        return self.mode in ('track', 'tvlqr', 'open_loop')
+
+    def set_plan(self, t, x, u, start: float):
+        """Follow the plan (t (M,) from 0, x (M, nx), u (M, nu)) from absolute time ``start`` [s] on.
+
+        Raises ValueError (and keeps the current plan) if it does not fit the model.
+        """
+        x, u = np.atleast_2d(x), np.atleast_2d(u)
+        if x.shape[1] != self.model.nx or u.shape[1] != self.model.nu:
+            raise ValueError(f'plan has {x.shape[1]} states and {u.shape[1]} controls, the model '
+                             f'{self.model.nx} and {self.model.nu}')
+        plan = PlanReference(t, x, u)
+        if self.mode == 'tvlqr':
+            self.tvlqr = TVLQR(self.model, plan, self.p['tvlqr_Q'], self.p['tvlqr_R'], angles=self.angles)
+        self.plan, self.plan_start = plan, start
+        if self.nmpc:
+            self.nmpc.reset()
+
+    def step(self, t: float, x, state_age: float, now: float) -> Command:
+        """The command for the state x (nx,) measured at time t [s], received ``state_age`` s ago
+        (x None: no valid state yet); ``now`` [s] is the controller's clock (for the achieved rate)."""
+        self.window.step_times.append(now)
+        if x is None:
+            return self._safe('no valid state received yet')
+        if state_age > self.p['state_timeout']:
+            return self._safe(f'stale state: last one {state_age:.3f} s ago (timeout {self.p["state_timeout"]} s)')
+        if self.needs_plan and self.plan is None:
+            return self._safe(f'{self.mode}: waiting for a plan')
+        if self.mode == 'tvlqr':
+            return self._clamped(Command(self.tvlqr.command(t - self.plan_start, x), 'OK', 'tvlqr'))
+        if self.mode == 'open_loop':
+            return self._clamped(Command(self.plan.at(t - self.plan_start)[1][0], 'OK', 'open loop replay'))
+        return self._nmpc(t, x)
+
+    def _nmpc(self, t, x) -> Command:
+        times = self.nmpc.horizon_times(t)
+        ref = self.setpoint if self.mode == 'setpoint' else self.plan
+        x_ref, u_ref = ref.at(times - (self.plan_start if self.mode == 'track' else 0.0))
+        r = self.nmpc.step(wrap_near(x, x_ref[0], self.angles), x_ref, u_ref)
+        self.window.solve_times.append(r.solve_time)
+        self.window.iterations.append(r.iterations)
+        if r.success:
+            self.fallback = (t, r.trajectory)
+            pred = (times, r.trajectory.x, r.trajectory.u)
+            return self._clamped(Command(r.u, 'OK', f'solved ({r.status})', r.solve_time, r.iterations, r.cost, pred))
+        if self.fallback is not None:
+            start, prev = self.fallback
+            i = int(round((t - start) / self.nmpc.dt))
+            if i < self.nmpc.N:
+                return self._clamped(Command(prev.u[i], 'WARN', f'solver failed ({r.status}); '
+                                             f'using the previous solution, step {i}', r.solve_time, r.iterations))
+        return self._safe(f'solver failed ({r.status}) and no previous solution is left')
+
+    def _clamped(self, c: Command) -> Command:
+        if not np.all(np.isfinite(c.u)):
+            return self._safe(f'non-finite command from {self.mode}')
+        c.u = np.clip(c.u, self.u_lb, self.u_ub)
+        return c
+
+    def _safe(self, why: str) -> Command:
+        return Command(self.safe.copy(), 'ERROR', why)
+
+    def deadline_missed(self):
+        self.window.misses += 1
+
+    def report(self) -> dict:
+        """Figures of the steps since the last report (then forgotten)."""
+        summary, self.window = self.window.summary(), Window()
+        return summary

@@ -1,0 +1,194 @@
+"""nmpc_node: the closed loop's controller.
+
+Subscribes /joint_states (any joint order) and the planner's /planner_node/trajectory (transient-local),
+runs the control loop (nmpc_ros.control.supervisor) on a timer at ``rate`` on the node's clock (sim
+time with use_sim_time), and publishes /effort_controller/commands, ~/predicted_trajectory and
+/diagnostics. In the plan modes it asks the planner for a plan from the current state at start-up and
+follows every plan the planner publishes afterwards. A steady-clock watchdog keeps commanding the safe
+value if the timer stops (e.g. /clock stopped with the simulator).
+"""
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.srv import PlanTrajectory
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from .. import problems
+from ..config import Param, non_negative, one_of, positive
+from ..control.supervisor import MODES, ControlLoop
+from ..solvers import SOLVERS
+from ..transcription import METHODS
+from . import parameters
+from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
+from .runner import main_for
+
+SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti',)) + ' (rti: one SQP step per period)',
+          one_of(*SOLVERS, 'rti')),
+    Param('mode', 'str', 'setpoint', 'setpoint | track | tvlqr | open_loop', one_of(*MODES)),
+    Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
+    Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
+    Param('dt', 'float', 0.05, 'NMPC interval [s]', positive),
+    Param('method', 'str', 'multiple_shooting', 'NMPC transcription', one_of(*METHODS)),
+    Param('state_bound_penalty', 'float', 1e4, 'weight of soft state bounds (0 = hard)', non_negative),
+    Param('setpoint', 'floats', None, 'setpoint mode: target state, state order'),
+    Param('setpoint_control', 'floats', [], 'setpoint mode: control at the target ([] = 0)'),
+    Param('state_timeout', 'float', 0.2, 'a state older than this [s] is stale: safe command', positive),
+    Param('safe_command', 'floats', [], 'command without a fresh state or solution ([] = zeros)'),
+    Param('wrap_angles', 'strs', [], 'state components (names) that are angles: errors wrapped to (-pi, pi]'),
+    Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal)'),
+    Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal)'),
+    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service asked at start-up'),
+    Param('plan_topic', 'str', '/planner_node/trajectory', 'plans to follow (transient-local)'),
+    Param('plan_method', 'str', '', 'method of the start-up plan ("" = the planner\'s)'),
+    Param('plan_knots', 'int', 0, 'knots of the start-up plan (0 = the planner\'s)', non_negative),
+    Param('plan_horizon', 'float', 2.0, 'final time of the start-up plan [s] (0 = free)', non_negative),
+    Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
+    Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
+    Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
+]
+
+DEPTH_1 = QoSProfile(depth=1)
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class NMPCNode(Node):
+    def __init__(self):
+        super().__init__('nmpc_node', allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        p = parameters.load(self, SCHEMA)
+        self.model = problems.model_of(p)
+        self._check(p)
+        self.loop = ControlLoop(self.model, p)
+        self.p = p
+        self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
+        self.state_problem = 'no /joint_states received yet'
+        self.last_step_wall = time.monotonic()
+        self.last_level = None
+        self.plan_requested_at = None
+
+        self.cmd_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', DEPTH_1)
+        self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, '/joint_states', self.on_state, DEPTH_1)
+        control = MutuallyExclusiveCallbackGroup()
+        if self.loop.needs_plan:
+            self.create_subscription(JointTrajectory, p['plan_topic'], self.on_plan, LATCHED, callback_group=control)
+            self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
+        self.create_timer(1.0 / p['rate'], self.on_timer, callback_group=control)
+        self.create_timer(1.0 / p['diagnostics_rate'], self.on_report, callback_group=control)
+        self.create_timer(p['state_timeout'], self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
+                               f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
+
+    def _check(self, p):
+        m = self.model
+        for name, n in (('setpoint', m.nx), ('setpoint_control', m.nu), ('safe_command', m.nu)):
+            problems.vector(p, name, n, 0.0)
+        unknown = [j for j in p['wrap_angles'] if j not in m.state_names]
+        if unknown:
+            raise ValueError(f'wrap_angles: no state named {", ".join(unknown)} (states: {", ".join(m.state_names)})')
+        if p['mode'] == 'tvlqr':
+            problems.vector(p, 'tvlqr_Q', m.nx, None)
+            problems.vector(p, 'tvlqr_R', m.nu, None)
+            if not p['tvlqr_Q'] or not p['tvlqr_R']:
+                raise ValueError('tvlqr mode needs tvlqr_Q and tvlqr_R')
+
+    # -- inputs ---------------------------------------------------------------------------------------
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_state(self, msg: JointState):
+        try:
+            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+        except ValueError as e:
+            self.state_problem = f'rejected /joint_states: {e}'
+            self.get_logger().warn(self.state_problem, throttle_duration_sec=1.0)
+            return
+        self.state = (seconds(msg.header.stamp), x, self.now())
+        self.state_problem = None
+
+    def on_plan(self, msg: JointTrajectory):
+        try:
+            if list(msg.joint_names) != list(self.model.joint_names):
+                raise ValueError(f'joints {list(msg.joint_names)}, expected {list(self.model.joint_names)}')
+            t, x, u = trajectory_arrays(msg)
+            start = self.state[0] if self.state else 0.0
+            self.loop.set_plan(t, x, u, start)
+        except (ValueError, IndexError) as e:
+            self._publish_diag('ERROR', f'rejected plan: {e}', {})
+            self.get_logger().error(f'rejected plan: {e}')
+            return
+        self.get_logger().info(f'following a plan of {len(t)} points over {t[-1]:.3f} s from t = {start:.3f} s')
+
+    def request_plan(self):
+        """Ask the planner for a plan from the current state (once per plan_retry while none is there)."""
+        now = time.monotonic()
+        if self.state is None or (self.plan_requested_at and now - self.plan_requested_at < self.p['plan_retry']):
+            return
+        self.plan_requested_at = now
+        if not self.plan_client.service_is_ready():
+            self.state_problem = f'planner service {self.p["plan_service"]} is not available'
+            return
+        p = self.p
+        req = PlanTrajectory.Request(start=self.state[1].tolist(), goal=p['plan_goal'], horizon=p['plan_horizon'],
+                                     knots=p['plan_knots'], method=p['plan_method'], dense_samples=0)
+        self.plan_client.call_async(req).add_done_callback(self.on_plan_response)
+
+    def on_plan_response(self, future):
+        res = future.result()
+        if not res.success:
+            self.get_logger().error(f'planner refused the start-up plan: {res.message}')
+            self.state_problem = f'planner: {res.message}'
+
+    # -- the loop -------------------------------------------------------------------------------------
+    def on_timer(self):
+        started = time.perf_counter()
+        if self.loop.needs_plan and self.loop.plan is None:
+            self.request_plan()
+        now = self.now()
+        if self.state is None:
+            cmd = self.loop.step(now, None, 0.0, now)
+        else:
+            stamp, x, received = self.state
+            cmd = self.loop.step(stamp, x, now - received, now)
+        if cmd.level == 'ERROR' and self.state_problem:
+            cmd.message += f' ({self.state_problem})'
+        self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
+        if cmd.prediction is not None:
+            t, x, u = cmd.prediction
+            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
+        if time.perf_counter() - started > self.loop.period:
+            self.loop.deadline_missed()
+        self.last_step_wall = time.monotonic()
+        if cmd.level != 'OK' and cmd.level != self.last_level:
+            self._publish_diag(cmd.level, cmd.message, {})
+            self.get_logger().warn(cmd.message) if cmd.level == 'WARN' else self.get_logger().error(cmd.message)
+        self.last_level, self.last_message = cmd.level, cmd.message
+
+    def on_watchdog(self):
+        if time.monotonic() - self.last_step_wall > self.p['state_timeout']:
+            self.cmd_pub.publish(Float64MultiArray(data=self.loop.safe.tolist()))
+            self._publish_diag('ERROR', 'control loop stalled (no clock or timer): safe command', {})
+
+    def on_report(self):
+        if self.last_level is None:
+            return
+        self._publish_diag(self.last_level, self.last_message, self.loop.report())
+
+    def _publish_diag(self, level, message, values):
+        values = dict(values, mode=self.p['mode'])
+        self.diag_pub.publish(diagnostics(f'{self.get_name()}: control', level, message, values,
+                                          stamp=self.get_clock().now().to_msg()))
+
+    def close(self):
+        pass
+
+
+main = main_for(NMPCNode)
