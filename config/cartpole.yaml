@@ -25,6 +25,7 @@ planner_node:
     state_upper: [2.0, .inf, .inf, .inf]
     R: [1.0]
     solver: ipopt
+    trajectory_samples: 201   # ~/trajectory resampled every 10 ms through the method's interpolation
 
 # NMPC (multiple shooting, RK4): N = 40 steps of 0.05 s, Q on the error to the setpoint, terminal 10 Q.
 nmpc_node:
@@ -48,3 +49,9 @@ nmpc_node:
     tvlqr_Q: [10.0, 10.0, 1.0, 1.0]
     tvlqr_R: [0.1]
     plan_horizon: 2.0
+
+# Read by `nmpc-ros launch` only: the summary times when |hinge - goal| < tolerance for good.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: hinge
+    tolerance: 0.05

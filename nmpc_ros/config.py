@@ -60,10 +60,19 @@ def flatten(tree: dict, prefix: str = '') -> dict:
     return flat
 
 
+def _load(path) -> dict:
+    with open(path) as f:
+        return yaml.safe_load(f) or {}
+
+
+def has_section(path, node: str) -> bool:
+    """Whether the parameters file has a section of its own for ``node``."""
+    return node in _load(path)
+
+
 def node_values(path, node: str) -> dict:
     """The flat parameter values a node named ``node`` gets from the file: ``/**`` then its own section."""
-    with open(path) as f:
-        doc = yaml.safe_load(f) or {}
+    doc = _load(path)
     values = {}
     for section in ('/**', node, '/' + node):
         values.update(flatten((doc.get(section) or {}).get('ros__parameters', {})))

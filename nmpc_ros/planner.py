@@ -7,7 +7,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import problems, transcription
+from . import config, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of
 from .solvers import OCPSolver
 from .trajectory import Trajectory
@@ -21,10 +21,19 @@ SCHEMA = problems.PROBLEM_SCHEMA + [
     Param('time_bounds', 'floats', [], '[T_min, T_max] [s] allowed for a free final time ([] = fixed time only)'),
     Param('start', 'floats', None, 'default initial state, state order'),
     Param('goal', 'floats', None, 'default final state, state order (.nan = free component)', nan_ok=True),
+    Param('trajectory_samples', 'int', 0, 'points of a plan published on ~/trajectory by planner_node, resampled '
+          "through the method's interpolation (0 = the knots)", non_negative),
 ]
 
 MIN_KNOTS = 2
 MAX_DENSE = 100_000
+
+
+def configured(robot: str, **overrides) -> dict:
+    """The validated planner_node parameters of config/<robot>.yaml, with ``overrides`` applied."""
+    values = config.node_values(config.robot_file(robot), 'planner_node')
+    values.update(overrides)
+    return config.validate(SCHEMA, values)
 
 
 class PlanRequestError(ValueError):

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from nmpc_ros import config, planner
+from nmpc_ros import planner
 
 from nmpc_ros.models import Model
 from nmpc_ros.ocp import OCP
@@ -58,9 +58,7 @@ def solve(ocp, case, method, N, **kw):
 
 def planner_for(robot: str, **overrides) -> planner.Planner:
     """A Planner with config/<robot>.yaml's planner_node parameters, ``overrides`` applied."""
-    values = config.node_values(config.robot_file(robot), 'planner_node')
-    values.update(overrides)
-    return planner.Planner(config.validate(planner.SCHEMA, values))
+    return planner.Planner(planner.configured(robot, **overrides))
 
 
 @pytest.fixture(scope='module')

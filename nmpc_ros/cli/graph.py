@@ -8,9 +8,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 
-def cli_node(name: str) -> Node:
+def cli_node(name: str, context=None) -> Node:
     """A uniquely named node for one CLI invocation (rclpy must be initialized)."""
-    return Node(f'nmpc_ros_{name}_{os.getpid()}')
+    return Node(f'nmpc_ros_{name}_{os.getpid()}', context=context)
 
 
 def spin_for(node: Node, seconds: float, until=lambda: False):

@@ -1,20 +1,163 @@
-"""``nmpc-ros launch``: the project's nodes as separate processes, with one robot's parameters."""
+"""``nmpc-ros launch``: the project's nodes as separate processes, with one robot's parameters.
+
+With the controller among the nodes, the run is recorded from the topics and ends with a summary
+(settling time, final error, max |u|, solve times, achieved rate), a PNG plot, and optionally a JSON
+summary and a rendered video.
+"""
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import config, problems
+from ..closed_loop import plot_run, summarize
+from ..control.supervisor import MODES
 from . import processes
 
-NODES = {'sim': 'sim_node', 'planner': 'planner_node'}
-DEFAULT_NODES = ['sim', 'planner']
+NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
+STARTUP_S = 30.0
+LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: which state the summary times, and how closely
+SUMMARY_SCHEMA = [
+    config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
+    config.Param('watch', 'str', None, 'state whose settling the summary times'),
+    config.Param('tolerance', 'float', None, 'settled when |watched state - goal| < tolerance', config.positive),
+]
 
 
 def add_parser(sub):
     p = sub.add_parser('launch', help='start the nodes for a robot; Ctrl-C stops them all')
     p.add_argument('--robot', default='cartpole', help='config/<robot>.yaml to use (default cartpole)')
+    p.add_argument('--mode', choices=MODES, help='controller mode (default: the config\'s)')
     p.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0 = until Ctrl-C)')
-    p.add_argument('--nodes', nargs='+', choices=sorted(NODES), default=DEFAULT_NODES, help='which nodes to start')
+    p.add_argument('--nodes', nargs='+', choices=sorted(NODES),
+                   help='which nodes to start (default: every node the robot\'s config has a section for)')
     p.add_argument('--params', action='append', default=[], metavar='FILE',
                    help='extra ROS parameters file applied after the robot\'s (repeatable)')
+    p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                   help='override one parameter, e.g. sim_node.body_mass_scale.pole=1.2 (repeatable)')
+    p.add_argument('--push', action='append', default=[], metavar='TIME:FX',
+                   help='push the simulated robot with FX newtons along x at sim time TIME (repeatable)')
+    p.add_argument('--out', default='out', help='folder for the plot (default ./out)')
+    p.add_argument('--summary', metavar='FILE', help='also write the summary as JSON')
+    p.add_argument('--video', metavar='FILE', help='render the run to a GIF (needs MUJOCO_GL=egl and libEGL)')
     p.set_defaults(run=run)
 
 
+def overrides(settings: list, mode) -> dict:
+    """{node: {param: value}} from NODE.PARAM=VALUE strings (and the mode for the controller)."""
+    out = {'nmpc_node': {'mode': mode}} if mode else {}
+    for s in settings:
+        key, sep, value = s.partition('=')
+        node, dot, param = key.partition('.')
+        if not (sep and dot and param):
+            raise ValueError(f'--set needs NODE.PARAM=VALUE, got {s!r}')
+        out.setdefault(node, {})[param] = value
+    return out
+
+
+def pushes(specs: list) -> list:
+    """[(sim time [s], force x [N])] from TIME:FX strings, in time order."""
+    try:
+        return sorted((float(t), float(f)) for t, f in (s.split(':') for s in specs))
+    except ValueError:
+        raise ValueError(f'--push needs TIME:FX (seconds:newtons), got {specs}') from None
+
+
+def configured_nodes(path) -> list:
+    """The short names of the nodes that config file ``path`` has a section for."""
+    return [short for short, node in NODES.items() if config.has_section(path, node)]
+
+
 def run(args) -> int:
-    procs = processes.start(args.robot, [NODES[n] for n in args.nodes], args.params)
-    return processes.supervise(procs, args.duration)
+    settings, schedule = overrides(args.set, args.mode), pushes(args.push)
+    path = config.robot_file(args.robot)
+    nodes = args.nodes or configured_nodes(path)
+    recorder, procs = None, []
+    if 'nmpc' in nodes and 'sim' in nodes:
+        # Record the whole motion: start the simulator, wait until its states are heard, and let the
+        # controller act only once both the simulator and the recorder subscribe to its commands.
+        from .recorder import Recorder
+        recorder = Recorder(problems.model_of(config.node_values(path, 'nmpc_node')))
+        procs = processes.start(args.robot, ['sim_node'], args.params, settings)
+        if not recorder.wait_for(lambda: recorder.t, STARTUP_S, procs[0].died):
+            print(f'[launch] no /joint_states from sim_node within {STARTUP_S} s', file=sys.stderr)
+        settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
+        nodes = [n for n in nodes if n != 'sim']
+    procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
+
+    def on_tick():
+        while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
+            recorder.push([schedule.pop(0)[1], 0.0, 0.0])
+
+    code = processes.supervise(procs, args.duration, on_tick)
+    if recorder:
+        recorder.close()
+        report(args, recorder, settings)
+    return code
+
+
+def goal_of(robot: str, settings: dict) -> tuple:
+    """(controller parameters, goal state) of this run: the setpoint, or the plan's goal."""
+    path = config.robot_file(robot)
+    nmpc = dict(config.node_values(path, 'nmpc_node'), **settings.get('nmpc_node', {}))
+    if nmpc.get('mode', 'setpoint') == 'setpoint':
+        return nmpc, np.asarray(nmpc['setpoint'], float)
+    goal = nmpc.get('plan_goal') or config.node_values(path, 'planner_node')['goal']
+    return nmpc, np.asarray(goal, float)
+
+
+def report(args, recorder, settings):
+    """Print the summary of the recorded run and write its plot (and JSON, video)."""
+    t, x, tu, u = recorder.arrays()
+    if len(t) < 2:
+        print('[launch] no closed-loop data recorded')
+        return
+    path = config.robot_file(args.robot)
+    sec = config.validate(SUMMARY_SCHEMA, config.node_values(path, LAUNCH_SECTION))
+    model = recorder.model
+    nmpc, goal = goal_of(args.robot, settings)
+    watch = model.state_names.index(sec['watch'])
+    angles = [model.state_names.index(a) for a in nmpc.get('wrap_angles', [])]
+    s = summarize(t, x, tu, u, goal, watch, sec['tolerance'], angles)
+    st = np.array(recorder.solve_times)
+    last = recorder.reports[-1][2] if recorder.reports else {}
+    rates = [float(r[2]['rate']) for r in recorder.reports if 'rate' in r[2]]
+    s.update(robot=args.robot, mode=nmpc.get('mode', 'setpoint'),
+             solve_time_ms={'median': float(np.median(st)) if st.size else None,
+                            'p95': float(np.percentile(st, 95)) if st.size else None,
+                            'max': float(st.max()) if st.size else None, 'steps': int(st.size)},
+             rate_hz=float(np.median(rates)) if rates else None,
+             deadline_misses=int(sum(int(r[2].get('deadline_misses', 0)) for r in recorder.reports)),
+             last_status=recorder.reports[-1][1] if recorder.reports else '', last_values=last)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot = out / f'{args.robot}_{s["mode"]}.png'
+    plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
+             f'{args.robot} closed loop, {s["mode"]} mode',
+             None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'])
+    s['plot'] = str(plot)
+    print(format_summary(s, sec, model, goal[watch]))
+    if args.summary:
+        Path(args.summary).write_text(json.dumps({k: v for k, v in s.items() if k != 'last_values'}, indent=1))
+    if args.video:
+        from sim_node.render import render_gif
+        render_gif(config.resolve(nmpc['mjcf']), t, x[:, :model.nq], args.video)
+        print(f'  video: {args.video}')
+
+
+def format_summary(s, sec, model, target) -> str:
+    settle = 'never' if s['settle_time_s'] is None else \
+        f'{s["settle_time_s"]:.2f} s after the first command (held {s["held_s"]:.2f} s)'
+    st = s['solve_time_ms']
+    solve = 'n/a' if st['median'] is None else f'median {st["median"]:.2f} ms, p95 {st["p95"]:.2f} ms, ' \
+                                               f'max {st["max"]:.2f} ms over {st["steps"]} steps'
+    limits = ', '.join(f'{a:.3g}' for a in np.maximum(np.abs(model.u_min), np.abs(model.u_max)))
+    return '\n'.join([
+        f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time',
+        f'  settled (|{sec["watch"]} - {target:.4g}| < {sec["tolerance"]}): {settle}',
+        f'  final error: {s["final_error"]:.4g}; final state {np.round(s["final_state"], 4).tolist()}',
+        f'  max |u|: {np.round(s["max_abs_u"], 3).tolist()} (limits {limits})',
+        f'  solve time: {solve}',
+        f'  achieved rate: {s["rate_hz"] or 0:.1f} Hz, deadline misses: {s["deadline_misses"]}',
+        f'  plot: {s["plot"]}'])

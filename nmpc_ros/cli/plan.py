@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from .. import config, planner, problems
+from .. import planner, problems
 from ..plotting import plot_trajectory
 from ..transcription import METHODS
 
@@ -35,7 +35,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    cfg = config.validate(planner.SCHEMA, config.node_values(config.robot_file(args.robot), 'planner_node'))
+    cfg = planner.configured(args.robot)
     request = dict(start=args.start, goal=args.goal, knots=args.knots or cfg['knots'],
                    method=args.method or cfg['method'],
                    horizon=0.0 if args.free_time else (cfg['horizon'] if args.horizon is None else args.horizon))

@@ -75,7 +75,7 @@ def node_argv(executable_name: str, params_files: list, overrides: dict) -> list
     for f in params_files:
         argv += ['--params-file', str(f)]
     for key, value in overrides.items():
-        argv += ['-p', f'{key}:={value}']
+        argv += ['-p', f'{executable_name}:{key}:={value}']  # node-qualified: beats the file's node section
     return argv
 
 

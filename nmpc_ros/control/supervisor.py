@@ -42,7 +42,8 @@ class Window:
 
     def summary(self) -> dict:
         st, dt = np.array(self.solve_times), np.diff(self.step_times)
-        return {'solve_time_median': float(np.median(st)) if st.size else 0.0,
+        return {'solve_times_ms': ' '.join(f'{1e3 * v:.3f}' for v in st),
+                'solve_time_median': float(np.median(st)) if st.size else 0.0,
                 'solve_time_max': float(st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
                 'rate': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}

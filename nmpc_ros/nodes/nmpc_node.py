@@ -11,7 +11,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -52,6 +51,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
     Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
     Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
+    Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
+          'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
 ]
 
 DEPTH_1 = QoSProfile(depth=1)
@@ -77,12 +78,11 @@ class NMPCNode(Node):
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/joint_states', self.on_state, DEPTH_1)
-        control = MutuallyExclusiveCallbackGroup()
         if self.loop.needs_plan:
-            self.create_subscription(JointTrajectory, p['plan_topic'], self.on_plan, LATCHED, callback_group=control)
+            self.create_subscription(JointTrajectory, p['plan_topic'], self.on_plan, LATCHED)
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
-        self.create_timer(1.0 / p['rate'], self.on_timer, callback_group=control)
-        self.create_timer(1.0 / p['diagnostics_rate'], self.on_report, callback_group=control)
+        self.create_timer(1.0 / p['rate'], self.on_timer)
+        self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
         self.create_timer(p['state_timeout'], self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
@@ -153,8 +153,12 @@ class NMPCNode(Node):
         if self.loop.needs_plan and self.loop.plan is None:
             self.request_plan()
         now = self.now()
-        if self.state is None:
+        waiting = self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
+        if self.state is None or waiting:
             cmd = self.loop.step(now, None, 0.0, now)
+            if waiting:
+                cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
+                self.state_problem = None
         else:
             stamp, x, received = self.state
             cmd = self.loop.step(stamp, x, now - received, now)

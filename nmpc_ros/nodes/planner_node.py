@@ -1,29 +1,24 @@
 """planner_node: offline trajectory optimization as the ~/plan_trajectory service.
 
 A successful plan is also published on ~/trajectory (transient-local: late subscribers get the last
-plan) and every request's outcome on /diagnostics. Requests are served one at a time in their own
-callback group: a request arriving during a solve waits for it, while the node's other callbacks keep
-running.
+plan) and every request's outcome on /diagnostics. The node spins two threads: a solve does not block
+its other callbacks (parameters, graph queries), and requests are solved one at a time in arrival
+order: a request arriving during a solve waits for it to finish.
 """
+import threading
 import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import planner
-from ..config import Param, non_negative
 from . import parameters
 from .messages import diagnostics, trajectory_msg
 from .runner import main_for
-
-SCHEMA = planner.SCHEMA + [
-    Param('trajectory_samples', 'int', 0, 'points of a plan published on ~/trajectory, resampled through '
-          "the method's interpolation (0 = the knots)", non_negative),
-]
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -32,17 +27,21 @@ class PlannerNode(Node):
     def __init__(self):
         super().__init__('planner_node', allow_undeclared_parameters=True,
                          automatically_declare_parameters_from_overrides=True)
-        p = parameters.load(self, SCHEMA)
+        p = parameters.load(self, planner.SCHEMA)
         self.planner = planner.Planner(p)
         self.samples = p['trajectory_samples']
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.solving = threading.Lock()
+        self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f'planning for {p["robot"]} ({", ".join(self.planner.model.state_names)}); '
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
 
     def on_plan(self, req, res):
+        with self.solving:
+            return self._plan(req, res)
+
+    def _plan(self, req, res):
         joints = self.planner.model.joint_names
         try:
             plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
@@ -81,4 +80,4 @@ class PlannerNode(Node):
         pass
 
 
-main = main_for(PlannerNode)
+main = main_for(PlannerNode, threads=2)

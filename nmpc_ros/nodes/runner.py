@@ -1,30 +1,55 @@
-"""The common ``main`` of every node: init, spin, clean exit on Ctrl-C, exit code 2 on bad start-up input."""
+"""The common ``main`` of every node: init, spin, clean exit on Ctrl-C/SIGTERM, exit code 2 on bad start-up.
+
+rclpy's own signal handler would shut the context down while callbacks and node threads are still
+running (their publishes then fail). Instead SIGINT and SIGTERM raise KeyboardInterrupt in the main
+thread, and the node is stopped in order: its threads (``close``), the executor, the node, the context.
+"""
+import signal
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 
-def run(make_node, args=None, threads: int = 2) -> int:
-    """Build the node with ``make_node()`` and spin it until shutdown; returns the process exit code.
+SIGNAL_POLL_S = 0.1
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(make_node, args=None, threads: int = 1) -> int:
+    """Build the node with ``make_node()`` and spin it until SIGINT/SIGTERM; returns the exit code.
+
+    threads > 1 spins a MultiThreadedExecutor (for nodes whose long callbacks must not block the rest;
+    give those callbacks a reentrant group: a blocked mutually exclusive one makes that executor spin hot).
 
     A ValueError (ParameterError included) or FileNotFoundError while building the node is a refused
     start-up: its message goes to stderr and the exit code is 2.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         node = make_node()
     except (ValueError, FileNotFoundError) as e:
         print(f'[FATAL] {e}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
-    executor = MultiThreadedExecutor(num_threads=threads)
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
+    executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
+        while rclpy.ok():  # a bounded wait lets the interpreter run the signal handler
+            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         node.close()
         executor.shutdown()
         node.destroy_node()
@@ -32,6 +57,6 @@ def run(make_node, args=None, threads: int = 2) -> int:
     return 0
 
 
-def main_for(make_node):
+def main_for(make_node, threads: int = 1):
     """A console-script entry point for ``make_node`` (a node class with a ``close()`` method)."""
-    return lambda: sys.exit(run(make_node, sys.argv))
+    return lambda: sys.exit(run(make_node, sys.argv, threads))

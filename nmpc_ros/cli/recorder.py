@@ -1,0 +1,92 @@
+"""Recording a closed-loop run from the topics, in the launcher's process (a background-spun node)."""
+import threading
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..nodes.messages import seconds
+from .graph import cli_node
+
+
+class Recorder:
+    """Keeps /joint_states (as model states), /effort_controller/commands and the controller's per-step
+    solve times from /diagnostics. Commands carry no stamp: their arrival times are mapped to sim time
+    through the states' stamps against their own arrival times (a straight-line fit; the sim is paced)."""
+
+    def __init__(self, model):
+        self.model = model
+        self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
+        self.solve_times, self.reports = [], []
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = cli_node('recorder', context=self.context)
+        self.node.create_subscription(JointState, '/joint_states', self.on_state, 100)
+        self.node.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, 100)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
+        self.push_pub = self.node.create_publisher(WrenchStamped, '/sim_node/push', 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def on_state(self, msg):
+        try:
+            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+        except ValueError:
+            return
+        self.arrived.append(time.monotonic())
+        self.t.append(seconds(msg.header.stamp))
+        self.x.append(x)
+
+    def on_command(self, msg):
+        self.tu.append(time.monotonic())
+        self.u.append(list(msg.data))
+
+    def on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name.endswith(': control'):
+                values = {kv.key: kv.value for kv in status.values}
+                self.reports.append((int.from_bytes(status.level, 'little'), status.message, values))
+                self.solve_times += [float(v) for v in values.get('solve_times_ms', '').split()]
+
+    def push(self, force):
+        """Ask the simulator for a push with ``force`` (3,) [N] on its default body."""
+        msg = WrenchStamped()
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(f) for f in force)
+        self.push_pub.publish(msg)
+
+    @staticmethod
+    def wait_for(condition, timeout: float, give_up) -> bool:
+        """Wait until ``condition()`` holds (True), or ``timeout`` s pass or ``give_up()`` holds (False)."""
+        end = time.monotonic() + timeout
+        while not condition() and time.monotonic() < end and not give_up():
+            time.sleep(0.05)
+        return bool(condition())
+
+    def sim_time(self) -> float:
+        """Stamp of the latest state [s]."""
+        return self.t[-1] if self.t else 0.0
+
+    def arrays(self):
+        """(t (M,), x (M, nx), tu (K,), u (K, nu)) recorded so far, times in sim seconds; commands
+        from before the first state are left out."""
+        t, wall = np.array(self.t), np.array(self.arrived)
+        u = np.array(self.u, dtype=float).reshape(-1, self.model.nu)
+        if len(t) < 2:
+            return t, np.array(self.x).reshape(-1, self.model.nx), np.zeros(0), np.zeros((0, self.model.nu))
+        rate, offset = np.polyfit(wall, t, 1)
+        tu = rate * np.array(self.tu) + offset
+        keep = tu >= t[0]
+        return t, np.array(self.x), tu[keep], u[keep]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        self.thread.join(timeout=2.0)

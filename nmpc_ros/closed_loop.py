@@ -1,0 +1,57 @@
+"""Figures of a recorded closed-loop run (no ROS): settling, final error, effort, and a plot."""
+import numpy as np
+
+from .control.reference import wrap_near
+from .plotting import plt
+
+
+def settle_time(t, error, tol: float):
+    """The first time after which |error| < tol until the end of the record, or None."""
+    outside = np.flatnonzero(np.abs(error) >= tol)
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(t) - 1:
+        return None
+    return float(t[outside[-1] + 1])
+
+
+def summarize(t, x, tu, u, goal, watch: int, tol: float, angles=()) -> dict:
+    """t (M,) [s], x (M, nx) recorded states; tu (K,), u (K, nu) recorded commands; goal (nx,); ``watch``:
+    index of the state whose settling is timed, from the first command on (angles: indices wrapped to
+    within π of the goal). Control starts at the first non-zero command (zeros are the safe command)."""
+    xw = np.array([wrap_near(xi, goal, list(angles)) for xi in x])
+    err = xw[:, watch] - goal[watch]
+    active = np.flatnonzero(np.any(np.asarray(u).reshape(len(tu), -1) != 0, axis=1)) if len(tu) else []
+    start = float(tu[active[0]]) if len(active) else float(t[0])
+    after = t >= start
+    settled = settle_time(t[after], err[after], tol) if after.any() else None
+    return {'samples': int(len(t)), 'duration_s': float(t[-1] - t[0]) if len(t) else 0.0,
+            'control_start_s': start, 'settle_time_s': None if settled is None else settled - start,
+            'held_s': None if settled is None else float(t[-1] - settled),
+            'final_error': float(abs(err[-1])), 'final_state': xw[-1].tolist(),
+            'final_state_error': np.abs(xw[-1] - goal).tolist(),
+            'max_abs_u': np.max(np.abs(u), axis=0).tolist() if len(u) else [],
+            'any_nan_command': bool(len(u) and not np.all(np.isfinite(u)))}
+
+
+def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None):
+    """PNG of positions, velocities (goal dashed) and commands against time [s]."""
+    nq = len(state_names) // 2
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
+    for ax, cols in ((axes[0], range(nq)), (axes[1], range(nq, 2 * nq))):
+        for j in cols:
+            (line,) = ax.plot(t, x[:, j], label=state_names[j])
+            ax.axhline(goal[j], ls='--', lw=0.8, color=line.get_color())
+    for j, name in enumerate(control_names):
+        axes[2].step(tu, u[:, j], where='post', label=name)
+    for ax, label in zip(axes, ('position', 'velocity', 'command')):
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='best', fontsize=8)
+        if settled is not None:
+            ax.axvline(settled, color='k', lw=0.8, ls=':')
+    axes[0].set_title(title)
+    axes[-1].set_xlabel('sim time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

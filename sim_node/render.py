@@ -1,0 +1,19 @@
+"""Off-screen rendering of a recorded run with MuJoCo (MUJOCO_GL=egl or osmesa; no display needed)."""
+import numpy as np
+from PIL import Image
+
+
+def render_gif(mjcf_path, t, qpos, path, fps: float = 25.0, camera: str = 'side', size=(480, 360)):
+    """Write an animated GIF of joint positions qpos (M, nq) at times t (M,) [s], resampled to ``fps``."""
+    import mujoco
+    model = mujoco.MjModel.from_xml_path(str(mjcf_path))
+    data = mujoco.MjData(model)
+    frames = []
+    with mujoco.Renderer(model, height=size[1], width=size[0]) as renderer:
+        for ti in np.arange(t[0], t[-1], 1.0 / fps):
+            data.qpos[model.jnt_qposadr] = [np.interp(ti, t, qpos[:, j]) for j in range(qpos.shape[1])]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=camera)
+            frames.append(Image.fromarray(renderer.render()))
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    return len(frames)
