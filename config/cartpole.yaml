@@ -41,9 +41,10 @@ nmpc_node:
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
     solver: fatrop
-    solver_options:
-      fatrop:
-        max_iter: 50
+    solver_options:        # per solver: the CasADi nlpsol options used when that solver is chosen
+      fatrop: {fatrop: {max_iter: 50}}
+      ipopt: {ipopt: {max_iter: 100}}
+      rti: {}
     wrap_angles: [hinge]
     state_timeout: 0.2
     tvlqr_Q: [10.0, 10.0, 1.0, 1.0]

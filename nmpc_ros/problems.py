@@ -22,7 +22,8 @@ PROBLEM_SCHEMA = MODEL_SCHEMA + [
     Param('fuel', 'floats', [], 'linear control weight of the running cost, e.g. thrust for fuel ([] = 0)'),
     Param('Qf', 'floats', [], 'diagonal terminal state weight ([] = no terminal cost)'),
     Param('solver', 'str', 'ipopt', 'NLP solver: ' + ', '.join(SOLVERS), one_of(*SOLVERS)),
-    Param('solver_options', 'dict', {}, 'solver_options.<name>: CasADi nlpsol options, e.g. ipopt.max_iter'),
+    Param('solver_options', 'dict', {}, 'solver_options.<solver>.<option>: CasADi nlpsol options used with that '
+          'solver, e.g. solver_options.ipopt.ipopt.max_iter'),
     Param('integrator', 'str', 'rk4', 'shooting integrator: ' + ', '.join(INTEGRATORS), one_of(*INTEGRATORS)),
     Param('integrator_steps', 'int', 1, 'integrator steps per shooting interval', positive),
     Param('radau_degree', 'int', 3, 'collocation degree of the radau method', positive),
@@ -64,5 +65,5 @@ def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False
 
 
 def solver_options(p: dict) -> dict:
-    """The nested CasADi options of the ``solver_options.*`` group."""
-    return unflatten(p.get('solver_options', {}))
+    """The nested CasADi options the ``solver_options.<solver>.*`` group gives the configured solver."""
+    return unflatten(p.get('solver_options', {})).get(p['solver'], {})

@@ -18,10 +18,13 @@ def care(A, B, Q, R) -> np.ndarray:
     H = np.block([[A, -B @ Rinv @ B.T], [-Q, -A.T]])
     w, V = np.linalg.eig(H)
     stable = V[:, w.real < 0]
-    if stable.shape[1] != n:
+    if stable.shape[1] != n or np.linalg.cond(stable[:n]) > 1e12:
         raise ValueError('no stabilizing Riccati solution (is the linearization stabilizable?)')
     P = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
-    return (P + P.T) / 2
+    P = (P + P.T) / 2
+    if np.any(np.linalg.eigvals(A - B @ Rinv @ B.T @ P).real >= 0):
+        raise ValueError('no stabilizing Riccati solution (is the linearization stabilizable?)')
+    return P
 
 
 def lqr_gain(A, B, Q, R):

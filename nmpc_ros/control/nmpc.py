@@ -1,11 +1,12 @@
 """Receding-horizon NMPC on the same OCP/transcription/solver core as the planner.
 
-Each step solves min Σ-integrated (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) over N intervals of dt
-(plus a terminal cost), starting at the measured state, warm-started by the previous solution shifted by
-one interval. Schemes: a full solve (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP
-step per control period, warm-started with the previous primal and dual solution).
+Each step solves min ∫ (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) dt over N intervals of dt (plus
+a terminal cost), starting at the measured state, warm-started by the previous solution moved forward by
+the time elapsed since it was computed (the control period need not equal dt). Schemes: a full solve
+(ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
+with the previous primal and dual solution).
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -45,7 +46,7 @@ class NMPC:
             solver, options = 'sqpmethod', merge(RTI_OPTIONS, options)
         self.solver = OCPSolver(tr, solver, options)
         self.ocp = ocp
-        self.previous = None
+        self.previous, self.previous_t = None, 0.0
 
     def reset(self):
         """Forget the warm start (e.g. after a jump in the state or the reference)."""
@@ -55,17 +56,30 @@ class NMPC:
         """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
         return t0 + self.dt * np.arange(self.N + 1)
 
-    def step(self, x, x_ref, u_ref) -> StepResult:
-        """Solve from state x (nx,) for references x_ref (N+1, nx), u_ref (N+1, nu) at the horizon's knots."""
+    def warm_start(self, elapsed: float):
+        """The previous solution moved ``elapsed`` s forward: primal values sampled through its own
+        interpolation at the new knot times (held at its end), duals shifted by whole intervals."""
+        prev, tr, T = self.previous, self.solver.transcription, self.N * self.dt
+        knots = self.dt * np.arange(self.N + 1)
+        x, u = prev.sample(knots + elapsed)
+        moved = prev
+        for _ in range(min(int(round(elapsed / self.dt)), self.N)):
+            moved = tr.shift(moved)
+        return replace(moved, w=tr.initial_guess(knots, x, u, T))
+
+    def step(self, x, x_ref, u_ref, t: float = None) -> StepResult:
+        """Solve from state x (nx,) measured at time t [s] for references x_ref (N+1, nx), u_ref (N+1, nu) at
+        the horizon's knots (t None: one dt after the previous step)."""
         reference = np.hstack([x_ref, u_ref])
-        prev = self.previous
-        if prev is None:
-            guess = ([0.0, self.N * self.dt], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], self.N * self.dt)
-            sol = self.solver.solve(x, T=self.N * self.dt, reference=reference, guess=guess)
+        prev, T = self.previous, self.N * self.dt
+        t = self.previous_t + self.dt if t is None else t
+        if prev is None or not 0 <= t - self.previous_t < T:
+            guess = ([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
+            sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
         else:
-            sol = self.solver.solve(x, T=self.N * self.dt, reference=reference, warm=self.solver.transcription.shift(prev))
+            sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
         ok = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x)) and (sol.success or self.rti)
         if ok:
-            self.previous = sol
+            self.previous, self.previous_t = sol, t
         return StepResult(sol.u[0].copy(), bool(ok), sol.status, sol.iterations, sol.solve_time, sol.cost,
                           sol if ok else None)

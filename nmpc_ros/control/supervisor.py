@@ -109,7 +109,7 @@ class ControlLoop:
         times = self.nmpc.horizon_times(t)
         ref = self.setpoint if self.mode == 'setpoint' else self.plan
         x_ref, u_ref = ref.at(times - (self.plan_start if self.mode == 'track' else 0.0))
-        r = self.nmpc.step(wrap_near(x, x_ref[0], self.angles), x_ref, u_ref)
+        r = self.nmpc.step(wrap_near(x, x_ref[0], self.angles), x_ref, u_ref, t)
         self.window.solve_times.append(r.solve_time)
         self.window.iterations.append(r.iterations)
         if r.success:

@@ -1,0 +1,148 @@
+"""The controllers in the core (no ROS), closed around the MuJoCo simulator core: LQR against an
+analytic Riccati solution, NMPC swing-up, TVLQR and NMPC tracking on a mismatched plant (where the
+open-loop plan fails), and the supervisor's safety rules."""
+import numpy as np
+import pytest
+
+from cases import planner_for
+from nmpc_ros import config, problems
+from nmpc_ros.control.lqr import care, lqr_gain
+from nmpc_ros.control.supervisor import ControlLoop
+from nmpc_ros.nodes.nmpc_node import SCHEMA
+from nmpc_ros.solvers import OCPSolver
+from sim_node.sim import Simulator
+
+CARTPOLE_XML = config.config_dir() / 'models' / 'cartpole.xml'
+
+
+def nmpc_params(**overrides) -> dict:
+    values = config.node_values(config.robot_file('cartpole'), 'nmpc_node')
+    values.update(overrides)
+    return config.validate(SCHEMA, values)
+
+
+def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None):
+    """Run ``loop`` at its rate on the MuJoCo cart-pole; returns (t, x, u) per control step."""
+    sim = Simulator(CARTPOLE_XML, command_timeout=1.0, body_mass_scale={'pole': pole_mass_scale})
+    if plan_from is not None:
+        loop.set_plan(*plan_from, start=0.0)
+    steps = int(round(loop.period / sim.timestep))
+    log = []
+    for k in range(int(round(seconds / loop.period))):
+        s = sim.state()
+        x = np.concatenate([s.position, s.velocity])
+        if push and abs(s.t - push[0]) < loop.period / 2:
+            sim.push('cart', [push[1], 0, 0], duration=0.1)
+        cmd = loop.step(s.t, x, 0.0, s.t)
+        assert cmd.level != 'ERROR', cmd.message
+        sim.set_command(cmd.u)
+        sim.step(steps)
+        log.append((s.t, x, cmd.u))
+    t, x, u = (np.array(v) for v in zip(*log))
+    return t, x, u
+
+
+def upright_error(theta):
+    """|theta - pi| wrapped to [0, pi]: upright is upright whichever way the pole went round."""
+    return np.abs((np.asarray(theta) - np.pi + np.pi) % (2 * np.pi) - np.pi)
+
+
+def upright_after(t, x, tol=0.05):
+    """First time after which |theta - pi| < tol (wrapped) for good (None if never)."""
+    bad = np.flatnonzero(upright_error(x[:, 1]) >= tol)
+    return None if bad.size and bad[-1] == len(t) - 1 else (t[bad[-1] + 1] if bad.size else t[0])
+
+
+def test_care_matches_the_analytic_double_integrator_solution():
+    A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    P = care(A, B, np.eye(2), np.eye(1))
+    assert np.allclose(P, [[np.sqrt(3), 1], [1, np.sqrt(3)]], atol=1e-12)
+    K, _ = lqr_gain(A, B, np.eye(2), np.eye(1))
+    assert np.all(np.linalg.eigvals(A - B @ K).real < 0)
+
+
+def test_care_refuses_an_unstabilizable_pair():
+    with pytest.raises(ValueError, match='stabiliz'):
+        care(np.eye(2), np.zeros((2, 1)), np.eye(2), np.eye(1))
+
+
+@pytest.fixture(scope='module')
+def plan():
+    tr = planner_for('cartpole').plan(method='hermite_simpson', knots=50).trajectory
+    return tr.dense(201)
+
+
+@pytest.mark.parametrize('solver', ['fatrop', 'ipopt', 'rti'])
+def test_nmpc_swings_up_and_balances(solver):
+    p = nmpc_params(solver=solver)
+    loop = ControlLoop(problems.model_of(p), p)
+    t, x, u = closed_loop(loop, 8.0)
+    settled = upright_after(t, x)
+    print(f'\n{solver}: upright (|theta - pi| < 0.05) from {settled} s, max |u| {np.abs(u).max():.2f} N')
+    assert settled is not None and settled < 5.0 and t[-1] - settled >= 3.0
+    assert np.all(np.abs(u) <= 20.0) and np.all(np.isfinite(u))
+
+
+@pytest.mark.parametrize('mode, succeeds', [('open_loop', False), ('tvlqr', True), ('track', True)])
+def test_mismatched_plant_needs_feedback(plan, mode, succeeds):
+    """The sim's pole 20 % heavier than the model: replaying the plan fails, TVLQR and NMPC tracking hold."""
+    p = nmpc_params(mode=mode)
+    t, x, u = closed_loop(ControlLoop(problems.model_of(p), p), 7.0, pole_mass_scale=1.2, plan_from=plan)
+    settled = upright_after(t, x)
+    print(f'\n{mode} on a 1.2x pole: upright from {settled}, final |theta - pi| {upright_error(x[-1, 1]):.3f}')
+    if succeeds:
+        assert settled is not None and settled < 5.0 and t[-1] - settled >= 2.0
+        assert np.all(np.abs(u) <= 20.0)
+    else:
+        assert settled is None
+
+
+def test_nmpc_rejects_a_push_while_balancing():
+    p = nmpc_params()
+    t, x, u = closed_loop(ControlLoop(problems.model_of(p), p), 10.0, push=(5.0, 15.0))
+    after = t > 5.0
+    assert np.max(upright_error(x[after, 1])) > 0.05  # the push did tip the pole
+    assert upright_after(t, x) is not None and upright_after(t, x) < 8.0
+
+
+def safe_loop(**overrides):
+    p = nmpc_params(**overrides)
+    return ControlLoop(problems.model_of(p), p)
+
+
+def test_without_a_state_the_command_is_safe():
+    cmd = safe_loop().step(0.0, None, 0.0, 0.0)
+    assert cmd.level == 'ERROR' and 'no valid state' in cmd.message and np.all(cmd.u == 0)
+
+
+def test_a_stale_state_gives_the_safe_command():
+    cmd = safe_loop().step(1.0, np.zeros(4), 0.5, 1.5)
+    assert cmd.level == 'ERROR' and 'stale state' in cmd.message and np.all(cmd.u == 0)
+
+
+def test_plan_modes_wait_for_a_plan():
+    cmd = safe_loop(mode='track').step(0.0, np.zeros(4), 0.0, 0.0)
+    assert cmd.level == 'ERROR' and 'waiting for a plan' in cmd.message
+
+
+def test_a_failed_solve_falls_back_to_the_previous_solution_then_to_safe():
+    loop = safe_loop()
+    good = loop.step(0.0, np.zeros(4), 0.0, 0.0)
+    assert good.level == 'OK'
+    # From now on the solver may take a single iteration: from a far-off state it cannot converge.
+    loop.nmpc.solver = OCPSolver(loop.nmpc.solver.transcription, 'fatrop', {'fatrop': {'max_iter': 1}})
+    far = np.array([1.5, 2.0, 3.0, -5.0])
+    first = loop.step(0.05, far, 0.0, 0.05)
+    assert first.level == 'WARN' and 'previous solution' in first.message
+    assert first.u == pytest.approx(np.clip(good.prediction[2][1], -20, 20))
+    late = loop.step(0.05 * 45, far, 0.0, 0.05 * 45)
+    assert late.level == 'ERROR' and 'no previous solution' in late.message and np.all(late.u == 0)
+
+
+def test_commands_are_clamped_and_never_nan(plan):
+    loop = safe_loop(mode='open_loop')
+    t, x, u = plan
+    loop.set_plan(t, x, 100 * u, start=0.0)  # a plan far beyond the force limit
+    assert np.all(np.abs(loop.step(0.5, x[50], 0.0, 0.5).u) <= 20.0)
+    with pytest.raises(ValueError, match='finite'):
+        loop.set_plan(t, x, np.full_like(u, np.nan), start=0.0)
