@@ -42,9 +42,12 @@ nmpc_node:
     Qf: [100.0, 100.0, 1.0, 1.0]
     solver: fatrop
     solver_options:        # per solver: the CasADi nlpsol options used when that solver is chosen
-      fatrop: {fatrop: {max_iter: 50}}
-      ipopt: {ipopt: {max_iter: 100}}
-      rti: {}
+      fatrop:
+        fatrop:
+          max_iter: 50
+      ipopt:
+        ipopt:
+          max_iter: 100
     wrap_angles: [hinge]
     state_timeout: 0.2
     tvlqr_Q: [10.0, 10.0, 1.0, 1.0]

@@ -1,0 +1,31 @@
+"""Every shipped robot configuration: ROS 2 itself parses it, and each node section passes its schema."""
+import pytest
+import rclpy
+
+from nmpc_ros import config, planner
+from nmpc_ros.nodes.nmpc_node import SCHEMA as NMPC_SCHEMA
+from sim_node.node import SCHEMA as SIM_SCHEMA
+
+ROBOTS = sorted(p.stem for p in config.config_dir().glob('*.yaml'))
+SCHEMAS = {'sim_node': SIM_SCHEMA, 'planner_node': planner.SCHEMA, 'nmpc_node': NMPC_SCHEMA}
+
+
+@pytest.mark.parametrize('robot', ROBOTS)
+def test_rcl_parses_the_parameters_file(robot):
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args', '--params-file', str(config.robot_file(robot))], context=context)
+    rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('robot', ROBOTS)
+def test_every_node_section_is_valid(robot):
+    path = config.robot_file(robot)
+    sections = [node for node in SCHEMAS if config.has_section(path, node)]
+    assert 'sim_node' in sections and 'planner_node' in sections
+    for node in sections:
+        config.validate(SCHEMAS[node], config.node_values(path, node))
+
+
+def test_an_unknown_robot_names_the_known_ones():
+    with pytest.raises(config.ParameterError, match='known robots: cartpole, lander, pendulum, quadrotor'):
+        config.robot_file('nosuchrobot')

@@ -1,0 +1,86 @@
+"""planner_node as a real process: the service against the in-process planner, malformed requests,
+the latched ~/trajectory and /diagnostics."""
+import json
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.srv import PlanTrajectory
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from trajectory_msgs.msg import JointTrajectory
+
+from nmpc_ros.nodes.messages import trajectory_arrays
+from rosproc import CARTPOLE_YAML, cli, node_argv, run, running
+
+SERVICE = '/planner_node/plan_trajectory'
+
+
+@pytest.fixture(scope='module')
+def planner_proc(ros):
+    with running(node_argv('planner_node', CARTPOLE_YAML)) as p:
+        p.wait_for_output('planning for cartpole', timeout=30.0)
+        yield p
+
+
+def request(**fields):
+    return PlanTrajectory.Request(**fields)
+
+
+def test_service_returns_the_in_process_cli_trajectory(ros, planner_proc, tmp_path):
+    out = tmp_path / 'cli.json'
+    assert run(cli('plan', '--robot', 'cartpole', '--method', 'hermite_simpson', '--knots', 50, '--json', out)
+               ).returncode == 0
+    local = json.loads(out.read_text())
+    res = ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=50, method='hermite_simpson'), timeout=60.0)
+    assert res.success, res.message
+    t, x, u = trajectory_arrays(res.trajectory)
+    assert list(res.trajectory.joint_names) == ['slider', 'hinge']
+    assert np.allclose(t, local['t'], atol=1e-9)
+    assert np.allclose(x, local['x'], atol=1e-7) and np.allclose(u, local['u'], atol=1e-6)
+    assert res.cost == pytest.approx(local['cost'], rel=1e-9) and res.iterations == local['iterations']
+    assert np.allclose(x[-1], [1, np.pi, 0, 0], atol=1e-6) and np.max(np.abs(u)) <= 20 + 1e-9
+
+
+def test_cli_service_mode_gives_the_same_json(ros, planner_proc, tmp_path):
+    a, b = tmp_path / 'a.json', tmp_path / 'b.json'
+    for path, extra in ((a, []), (b, ['--service'])):
+        r = run(cli('plan', '--robot', 'cartpole', '--method', 'trapezoidal', '--knots', 30, '--json', path, *extra),
+                timeout=90.0)
+        assert r.returncode == 0, r.stdout + r.stderr
+    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
+    assert ja.keys() == jb.keys()
+    assert np.allclose(ja['x'], jb['x'], atol=1e-7) and ja['method'] == jb['method'] == 'trapezoidal'
+
+
+@pytest.mark.parametrize('fields, words', [
+    (dict(horizon=2.0, start=[0.0, 0.0]), 'start: needs 4 values'),
+    (dict(horizon=2.0, goal=[float('nan')] * 3), 'goal: needs 4 values'),
+    (dict(horizon=2.0, start=[0.0, float('nan'), 0.0, 0.0]), 'start: must be finite'),
+    (dict(horizon=-1.0), 'horizon: must be > 0'),
+    (dict(horizon=0.0), 'free final time'),
+    (dict(horizon=2.0, method='spline'), "unknown 'spline'"),
+    (dict(horizon=2.0, knots=1), 'knots: 1 is out of range'),
+    (dict(horizon=2.0, knots=100000), 'out of range'),
+])
+def test_malformed_requests_get_success_false_and_the_node_stays_up(ros, planner_proc, fields, words):
+    res = ros.call(PlanTrajectory, SERVICE, request(**fields), timeout=30.0)
+    assert not res.success and words in res.message, res.message
+    assert not res.trajectory.points
+    assert planner_proc.proc.poll() is None
+    assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=10), timeout=30.0).success
+
+
+def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planner_proc):
+    with ros.record(DiagnosticArray, '/diagnostics') as diags:
+        assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=20), timeout=30.0).success
+        ros.spin_until(lambda: diags, 5.0)
+    assert diags and diags[-1][1].status[0].level == b'\x00' and 'N = 20' in diags[-1][1].status[0].message
+    latched = []  # a subscriber that arrives after the plan still gets it
+    sub = ros.node.create_subscription(JointTrajectory, '/planner_node/trajectory', latched.append,
+                                       QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    try:
+        assert ros.spin_until(lambda: latched, 10.0)
+    finally:
+        ros.node.destroy_subscription(sub)
+    t, x, _ = trajectory_arrays(latched[0])
+    assert len(t) == 201 and np.allclose(x[-1], [1, np.pi, 0, 0], atol=1e-5)  # trajectory_samples: 201
