@@ -70,6 +70,7 @@ class NMPCNode(Node):
         self.p = p
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
         self.state_problem = 'no /joint_states received yet'
+        self.plan_problem = None
         self.last_step_wall = time.monotonic()
         self.last_level = None
         self.plan_requested_at = None
@@ -134,8 +135,9 @@ class NMPCNode(Node):
             return
         self.plan_requested_at = now
         if not self.plan_client.service_is_ready():
-            self.state_problem = f'planner service {self.p["plan_service"]} is not available'
+            self.plan_problem = f'planner service {self.p["plan_service"]} is not available'
             return
+        self.plan_problem = 'plan requested'
         p = self.p
         req = PlanTrajectory.Request(start=self.state[1].tolist(), goal=p['plan_goal'], horizon=p['plan_horizon'],
                                      knots=p['plan_knots'], method=p['plan_method'], dense_samples=0)
@@ -145,7 +147,7 @@ class NMPCNode(Node):
         res = future.result()
         if not res.success:
             self.get_logger().error(f'planner refused the start-up plan: {res.message}')
-            self.state_problem = f'planner: {res.message}'
+            self.plan_problem = f'planner: {res.message}'
 
     # -- the loop -------------------------------------------------------------------------------------
     def on_timer(self):
@@ -162,8 +164,10 @@ class NMPCNode(Node):
         else:
             stamp, x, received = self.state
             cmd = self.loop.step(stamp, x, now - received, now)
-        if cmd.level == 'ERROR' and self.state_problem:
-            cmd.message += f' ({self.state_problem})'
+        waiting_plan = self.loop.needs_plan and self.loop.plan is None
+        problems = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
+        if cmd.level == 'ERROR' and problems:
+            cmd.message += f' ({"; ".join(problems)})'
         self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
         if cmd.prediction is not None:
             t, x, u = cmd.prediction
