@@ -22,9 +22,9 @@ class ParameterError(ValueError):
 
 def config_dir() -> Path:
     """The ``config/`` folder: the source tree's when running from a checkout, else the installed share."""
-    source = Path(__file__).resolve().parents[1] / 'config'
-    if source.is_dir():
-        return source
+    checkout = Path(__file__).resolve().parents[1]
+    if (checkout / 'package.xml').is_file() and (checkout / 'config').is_dir():
+        return checkout / 'config'
     prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
     for prefix in prefixes:
         share = Path(prefix) / 'share' / PACKAGE / 'config'

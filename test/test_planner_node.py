@@ -27,10 +27,12 @@ def request(**fields):
 
 
 def test_service_returns_the_in_process_cli_trajectory(ros, planner_proc, tmp_path):
-    out = tmp_path / 'cli.json'
-    assert run(cli('plan', '--robot', 'cartpole', '--method', 'hermite_simpson', '--knots', 50, '--json', out)
-               ).returncode == 0
+    out, png = tmp_path / 'cli.json', tmp_path / 'cli.png'
+    assert run(cli('plan', '--robot', 'cartpole', '--method', 'hermite_simpson', '--knots', 50, '--json', out,
+                   '--plot', png)).returncode == 0
     local = json.loads(out.read_text())
+    assert local['success'] and local['method'] == 'hermite_simpson' and local['robot'] == 'cartpole'
+    assert np.allclose(local['x'][0], [0, 0, 0, 0]) and png.stat().st_size > 10_000
     res = ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=50, method='hermite_simpson'), timeout=60.0)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)

@@ -73,26 +73,34 @@ def run(args) -> int:
     settings, schedule = overrides(args.set, args.mode), pushes(args.push)
     path = config.robot_file(args.robot)
     nodes = args.nodes or configured_nodes(path)
-    recorder, procs = None, []
-    if 'nmpc' in nodes and 'sim' in nodes:
-        # Record the whole motion: start the simulator, wait until its states are heard, and let the
-        # controller act only once both the simulator and the recorder subscribe to its commands.
-        from .recorder import Recorder
-        recorder = Recorder(problems.model_of(config.node_values(path, 'nmpc_node')))
-        procs = processes.start(args.robot, ['sim_node'], args.params, settings)
-        if not recorder.wait_for(lambda: recorder.t, STARTUP_S, procs[0].died):
-            print(f'[launch] no /joint_states from sim_node within {STARTUP_S} s', file=sys.stderr)
-        settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
-        nodes = [n for n in nodes if n != 'sim']
-    procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
+    with processes.stop_signals() as stop:
+        recorder, procs = None, []
+        try:
+            if 'nmpc' in nodes and 'sim' in nodes:
+                # Record the whole motion: start the simulator, wait until its states are heard, and let
+                # the controller act only once both the simulator and the recorder take its commands.
+                from .recorder import Recorder
+                recorder = Recorder(problems.model_of(config.node_values(path, 'nmpc_node')))
+                procs = processes.start(args.robot, ['sim_node'], args.params, settings)
+                if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
+                    print(f'[launch] no /joint_states from sim_node within {STARTUP_S} s', file=sys.stderr)
+                settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
+                nodes = [n for n in nodes if n != 'sim']
+            if not stop.is_set():
+                procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
 
-    def on_tick():
-        while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
-            recorder.push([schedule.pop(0)[1], 0.0, 0.0])
+            def on_tick():
+                while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
+                    recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
-    code = processes.supervise(procs, args.duration, on_tick)
+            code = processes.supervise(procs, args.duration, stop, on_tick)
+        except BaseException:
+            processes.stop_all(procs)
+            raise
+        finally:
+            if recorder:
+                recorder.close()
     if recorder:
-        recorder.close()
         report(args, recorder, settings)
     return code
 

@@ -3,6 +3,7 @@
 Each node runs as its own process (like ``ros2 launch``), its output prefixed with its name. SIGINT or
 SIGTERM to the launcher is forwarded to every node; a node still alive after a grace period is terminated.
 """
+import contextlib
 import os
 import shutil
 import signal
@@ -85,13 +86,30 @@ def start(robot: str, nodes: list, extra_params=(), overrides=None) -> list:
     return [NodeProcess(n, node_argv(n, files, (overrides or {}).get(n, {}))) for n in nodes]
 
 
-def supervise(procs: list, duration: float, on_tick=None) -> int:
-    """Run until ``duration`` s pass (0 = until Ctrl-C/SIGTERM) or a node dies; then stop them all.
-
-    Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
-    """
+@contextlib.contextmanager
+def stop_signals():
+    """An Event that SIGINT/SIGTERM set while the with-block runs (the previous handlers come back after)."""
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def stop_all(procs: list) -> dict:
+    """Ask every node to stop (SIGINT), wait out the grace period (then terminate/kill); name -> exit code."""
+    for p in procs:
+        p.stop()
+    deadline = time.monotonic() + GRACE_S
+    return {p.name: p.wait(deadline) for p in procs}
+
+
+def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None) -> int:
+    """Run until ``duration`` s pass (0 = until ``stop`` is set, e.g. by Ctrl-C) or a node dies; then stop
+    them all. Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
+    """
     start_time = time.monotonic()
     dead = []
     try:
@@ -103,12 +121,7 @@ def supervise(procs: list, duration: float, on_tick=None) -> int:
                 on_tick()
             stop.wait(0.1)
     finally:
-        for p in procs:
-            p.stop()
-        deadline = time.monotonic() + GRACE_S
-        codes = {p.name: p.wait(deadline) for p in procs}
-        for s, h in previous.items():
-            signal.signal(s, h)
+        codes = stop_all(procs)
     for p in dead:
         print(f'[launch] {p.name} died with exit code {codes[p.name]}', file=sys.stderr)
     unclean = {n: c for n, c in codes.items() if c != 0}

@@ -7,6 +7,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -24,7 +25,7 @@ class Recorder:
         self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
         self.solve_times, self.reports = [], []
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
         self.node = cli_node('recorder', context=self.context)
         self.node.create_subscription(JointState, '/joint_states', self.on_state, 100)
         self.node.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, 100)
@@ -87,6 +88,6 @@ class Recorder:
 
     def close(self):
         self.executor.shutdown()
+        self.thread.join(timeout=2.0)
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
-        self.thread.join(timeout=2.0)

@@ -1,0 +1,79 @@
+"""Test session set-up: a private ROS domain on loopback, set before rclpy is imported anywhere.
+
+Every child process (nodes, the CLI, colcon) inherits this environment, so they all share the test
+session's domain and nothing else on the machine hears them.
+"""
+import fcntl
+import os
+import sys
+import tempfile
+
+# Domain ids whose DDS ports stay clear of Linux's ephemeral range; 0 (the default) and 17 (`make run`)
+# are left to users.
+DOMAIN_IDS = [d for d in range(1, 102) if d != 17] + list(range(215, 233))
+_held_locks = []
+
+
+def claim_domain_id() -> int:
+    """A domain id that no other test session on this machine holds (a file lock kept until exit)."""
+    start = os.getpid() % len(DOMAIN_IDS)
+    for k in range(len(DOMAIN_IDS)):
+        domain = DOMAIN_IDS[(start + k) % len(DOMAIN_IDS)]
+        lock = open(os.path.join(tempfile.gettempdir(), f'nmpc_ros_test_domain_{domain}.lock'), 'w')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            continue
+        _held_locks.append(lock)
+        return domain
+    raise RuntimeError('every ROS domain id is held by another test session')
+
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
+os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+os.environ['PYTHONUNBUFFERED'] = '1'
+
+import pytest  # noqa: E402
+
+import rosproc  # noqa: E402  (imports rclpy, so only after the environment is set)
+
+
+@pytest.fixture(scope='session')
+def ros():
+    """The test process's own ROS node (rosproc.RosClient), for the whole session."""
+    client = rosproc.RosClient()
+    yield client
+    client.close()
+
+
+@pytest.fixture
+def spawn():
+    """Start child processes (rosproc.Process arguments); at teardown those still running are stopped, with
+    any nodes they left behind (see Process.track_children)."""
+    procs = []
+
+    def start(*args, **kwargs):
+        procs.append(rosproc.Process(*args, **kwargs))
+        return procs[-1]
+
+    yield start
+    for p in procs:
+        p.stop()
+
+
+def pytest_configure(config):
+    # lark (used by the rosidl parser inside rclpy) imports modules Python 3.11 deprecates.
+    config.addinivalue_line('filterwarnings', 'ignore:module .sre_:DeprecationWarning:lark')
+
+
+def pytest_terminal_summary(terminalreporter):
+    """Print the figures tests recorded with ``record_property('figure', text)``."""
+    figures = [value for reports in terminalreporter.stats.values() for r in reports
+               if getattr(r, 'when', None) == 'call' for name, value in getattr(r, 'user_properties', ())
+               if name == 'figure']
+    if figures:
+        terminalreporter.section('figures')
+        for text in figures:
+            terminalreporter.write_line(text)

@@ -1,0 +1,123 @@
+"""The ``nmpc-ros`` command line against real node processes: echo, topics, launch; and the launch file."""
+import ast
+import filecmp
+import py_compile
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+import yaml
+from sensor_msgs.msg import JointState
+
+from rosproc import CARTPOLE_YAML, REPO, alive, cli, node_argv, run, running
+
+LAUNCH_FILE = REPO / 'launch' / 'nmpc_ros.launch.py'
+SCRIPTS = {ep.name for ep in metadata.distribution('nmpc_ros').entry_points if ep.group == 'console_scripts'}
+
+
+@pytest.fixture(scope='class')
+def sim_for_class(ros):
+    """A sim_node for one test class, stopped at the class's end (before the launch tests start theirs)."""
+    with running(node_argv('sim_node', CARTPOLE_YAML)) as p:
+        ros.messages(JointState, '/joint_states', 1, timeout=20.0)
+        yield p
+
+
+@pytest.mark.usefixtures('sim_for_class')
+class TestWithSimNode:
+    """echo and topics against a running sim_node."""
+
+    def test_echo_count_prints_that_many_joint_states(self):
+        result = run(cli('echo', '/joint_states', '--count', 3), timeout=30.0)
+        assert result.returncode == 0, result.stderr
+        docs = [d for d in yaml.safe_load_all(result.stdout) if d is not None]
+        assert len(docs) == 3, result.stdout
+        for d in docs:
+            assert list(d) == ['header', 'name', 'position', 'velocity', 'effort']
+            assert d['name'] == ['slider', 'hinge'] and len(d['position']) == len(d['velocity']) == 2
+        stamps = [d['header']['stamp']['sec'] + d['header']['stamp']['nanosec'] * 1e-9 for d in docs]
+        assert stamps == sorted(stamps) and len(set(stamps)) == 3
+
+    def test_echo_once_on_missing_topic_fails(self):
+        result = run(cli('echo', '/no_such_topic', '--once', '--wait', 1.0), timeout=30.0)
+        assert result.returncode == 1
+        assert 'no publisher on /no_such_topic' in result.stderr
+
+    def test_topics_lists_names_and_types(self):
+        result = run(cli('topics', '--wait', 5.0), timeout=30.0)
+        assert result.returncode == 0, result.stderr
+        lines = result.stdout.splitlines()
+        for expected in ('/joint_states [sensor_msgs/msg/JointState]', '/clock [rosgraph_msgs/msg/Clock]',
+                         '/effort_controller/commands [std_msgs/msg/Float64MultiArray]'):
+            assert expected in lines, result.stdout
+
+
+def test_launch_runs_for_duration_and_exits_cleanly(ros, spawn, tmp_path):
+    p = spawn(cli('launch', '--robot', 'cartpole', '--duration', 4), cwd=tmp_path)
+    ros.messages(JointState, '/joint_states', 10, timeout=20.0)
+    p.track_children()
+    assert p.wait(timeout=40.0) == 0, p.output
+    assert '[sim_node] ' in p.output
+
+
+def launched_nodes(p, quiet=2.0, timeout=30.0) -> dict:
+    """{pid: executable name} of a launcher's children, once no new one has appeared for ``quiet`` s."""
+    seen, changed, deadline = set(), time.monotonic(), time.monotonic() + timeout
+    while time.monotonic() - changed < quiet and time.monotonic() < deadline:
+        now = set(p.track_children())
+        if now - seen:
+            seen, changed = seen | now, time.monotonic()
+        time.sleep(0.1)
+    argv = {pid: Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0') for pid in seen if alive(pid)}
+    return {pid: Path(a[1].decode()).name for pid, a in argv.items() if len(a) > 1}
+
+
+def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
+    p = spawn(cli('launch', '--robot', 'cartpole'), cwd=tmp_path)
+    p.wait_for_output(r'\[sim_node\] ', timeout=20.0)
+    ros.messages(JointState, '/joint_states', 10, timeout=20.0)
+    nodes = launched_nodes(p)
+    assert 'sim_node' in nodes.values() and set(nodes.values()) <= SCRIPTS, nodes
+    assert p.interrupt(timeout=30.0) == 0, p.output
+    assert not [pid for pid in nodes if alive(pid)]
+    assert 'Traceback' not in p.output, p.output
+
+
+def test_launch_fails_when_a_node_dies(spawn, tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': {'publish_rate': -1.0}}}))
+    p = spawn(cli('launch', '--robot', 'cartpole', '--params', bad, '--duration', 60), cwd=tmp_path)
+    assert p.wait(timeout=45.0) != 0, p.output
+    assert '[sim_node] [FATAL] invalid parameters: publish_rate: must be > 0' in p.output
+    assert 'sim_node died with exit code 2' in p.output
+
+
+def test_launch_unknown_robot_says_which_exist(tmp_path):
+    result = run(cli('launch', '--robot', 'nosuchrobot'), cwd=tmp_path)
+    assert result.returncode == 2
+    assert "unknown robot 'nosuchrobot'" in result.stderr and 'cartpole' in result.stderr.split('known robots:')[1]
+
+
+def test_launch_file_compiles_and_is_installed(tmp_path):
+    py_compile.compile(str(LAUNCH_FILE), doraise=True, cfile=str(tmp_path / 'launch.pyc'))
+    installed = Path(sys.prefix) / 'share' / 'nmpc_ros' / 'launch' / LAUNCH_FILE.name
+    assert installed.is_file() and filecmp.cmp(installed, LAUNCH_FILE, shallow=False)
+
+
+def test_launch_file_starts_installed_executables_with_robot_config():
+    tree = ast.parse(LAUNCH_FILE.read_text())
+    nodes = next(ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                 and any(isinstance(t, ast.Name) and t.id == 'NODES' for t in n.targets))
+    assert nodes and set(nodes) <= SCRIPTS
+    calls = {n.func.id if isinstance(n.func, ast.Name) else n.func.attr: n for n in ast.walk(tree)
+             if isinstance(n, ast.Call)}
+    arguments = {n.args[0].value: n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                 and getattr(n.func, 'id', None) == 'DeclareLaunchArgument'}
+    assert set(arguments) == {'robot', 'mode'}
+    default = next(k.value.value for k in arguments['robot'].keywords if k.arg == 'default_value')
+    assert (REPO / 'config' / f'{default}.yaml').is_file()
+    assert 'get_package_share_directory' in calls and 'Node' in calls
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+    assert {'nmpc_ros', 'config', '.yaml'} <= strings
