@@ -11,9 +11,17 @@ DURATION ?= 15
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export AMENT_PREFIX_PATH := $(PREFIX)
 
-.PHONY: setup run test bench clean
+.PHONY: setup system-deps run test bench clean
 
-setup: $(VENV)/.package
+setup: system-deps $(VENV)/.package
+
+# Debian packages for MuJoCo's off-screen rendering (EGL with Mesa's software renderer): installed when
+# missing if we are root, else named.
+SYSTEM_DEPS := libegl1 libgl1-mesa-dri
+system-deps:
+	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ls /usr/lib/*/dri/swrast_dri.so > /dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then apt-get install -y -q $(SYSTEM_DEPS) > /dev/null; \
+	  else echo "missing system packages: sudo apt-get install -y $(SYSTEM_DEPS)"; exit 1; fi; fi
 
 $(VENV)/.deps: requirements.txt constraints.txt
 	python3 -m venv $(VENV)

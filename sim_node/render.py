@@ -3,7 +3,7 @@ import numpy as np
 from PIL import Image
 
 
-def render_gif(mjcf_path, t, qpos, path, fps: float = 25.0, camera: str = 'side', size=(480, 360)):
+def render_gif(mjcf_path, t, qpos, path, fps: float = 20.0, camera: str = 'side', size=(480, 360)):
     """Write an animated GIF of joint positions qpos (M, nq) at times t (M,) [s], resampled to ``fps``."""
     import mujoco
     model = mujoco.MjModel.from_xml_path(str(mjcf_path))

@@ -34,6 +34,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
 os.environ['AMENT_PREFIX_PATH'] = sys.prefix
 os.environ['PYTHONUNBUFFERED'] = '1'
+os.environ.setdefault('MUJOCO_GL', 'egl')  # off-screen rendering, chosen when mujoco is imported
 
 import pytest  # noqa: E402
 

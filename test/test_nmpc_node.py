@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from PIL import Image
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -17,11 +18,12 @@ COMMANDS = '/effort_controller/commands'
 def test_closed_loop_swings_up_and_balances(ros, tmp_path, mode, record_property):
     """From hanging rest: |theta - pi| < 0.05 within 5 s of the first command and for >= 3 s after, with
     every command on the topic finite and within |u| <= 20 N."""
-    summary = tmp_path / 'summary.json'
+    summary, video = tmp_path / 'summary.json', tmp_path / 'run.gif'
+    extra = ['--video', video] if mode == 'tvlqr' else []  # the rendering flag, once
     with ros.record(Float64MultiArray, COMMANDS) as commands:
         launch = Process(cli('launch', '--robot', 'cartpole', '--mode', mode, '--duration', 12, '--out', tmp_path,
-                             '--summary', summary, '--set', 'nmpc_node.min_subscribers=3'))
-        ros.spin_until(lambda: launch.proc.poll() is not None, 90.0)
+                             '--summary', summary, '--set', 'nmpc_node.min_subscribers=3', *extra))
+        ros.spin_until(lambda: launch.proc.poll() is not None, 120.0)
     assert launch.wait(5.0) == 0, launch.output
     s = json.loads(summary.read_text())
     u = np.array([m.data for _, m in commands])
@@ -31,6 +33,13 @@ def test_closed_loop_swings_up_and_balances(ros, tmp_path, mode, record_property
     assert s['settle_time_s'] is not None and s['settle_time_s'] < 5.0 and s['held_s'] >= 3.0, s
     assert len(u) > 300 and np.all(np.isfinite(u)) and np.max(np.abs(u)) <= 20.0
     assert (tmp_path / f'cartpole_{mode}.png').stat().st_size > 10_000
+    if extra:
+        gif = Image.open(video)
+        play_ms = 0
+        for i in range(gif.n_frames):  # identical frames (the pole at rest) are merged: add up their durations
+            gif.seek(i)
+            play_ms += gif.info['duration']
+        assert play_ms == pytest.approx(1000 * s['duration_s'], rel=0.05)
 
 
 def joint_state(names, position, velocity):

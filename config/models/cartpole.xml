@@ -5,6 +5,7 @@
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81"/>
   <visual><global offwidth="640" offheight="480"/></visual>
+  <asset><texture type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.97 1" width="64" height="64"/></asset>
   <worldbody>
     <light pos="0 -3 3" dir="0 1 -1"/>
     <geom name="floor" type="plane" pos="0 0 -0.8" size="4 1 0.1" rgba="0.85 0.85 0.85 1" contype="0" conaffinity="0"/>
