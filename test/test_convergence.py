@@ -1,10 +1,13 @@
 """Each transcription against analytic optimal solutions: errors, convergence orders as N doubles, and
 the accuracy of its interpolated trajectory against a fine integration of the dynamics."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from nmpc_ros import transcription
 from nmpc_ros.accuracy import dynamics_error
+from nmpc_ros.ocp import PathConstraint
 from cases import block_move, cartpole_planner, lq_decay, solve  # noqa: F401 (fixture)
 
 NS = [5, 10, 20, 40]
@@ -72,3 +75,15 @@ def test_hermite_simpson_follows_the_dynamics_far_better_than_trapezoidal(cartpo
     for N in (25, 50):
         assert err['hermite_simpson', N] < err['trapezoidal', N] / 20
     assert err['hermite_simpson', 50] < err['hermite_simpson', 25] / 8  # converges at least like h³
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_path_constraints_hold_at_every_knot(method):
+    """The block move with its speed limited to 1.2 (the unconstrained optimum peaks at 1.5): the limit
+    is active, held at every knot, and costs more than the free optimum."""
+    ocp, case, exact = block_move()
+    limited = dataclasses.replace(ocp, path=[PathConstraint(lambda x, u: x[1], np.array([-1.2]), np.array([1.2]))])
+    sol = solve(limited, case, method, 20)
+    assert sol.success, sol.status
+    assert np.all(np.abs(sol.x[:, 1]) <= 1.2 + 1e-7) and np.max(sol.x[:, 1]) > 1.2 - 1e-4
+    assert sol.cost > exact['J'] + 0.1

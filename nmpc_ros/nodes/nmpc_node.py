@@ -72,7 +72,7 @@ class NMPCNode(Node):
         self.state_problem = 'no /joint_states received yet'
         self.plan_problem = None
         self.last_step_wall = time.monotonic()
-        self.last_level = None
+        self.last_level, self.last_message = None, ''
         self.plan_requested_at = None
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', DEPTH_1)
@@ -155,19 +155,16 @@ class NMPCNode(Node):
         if self.loop.needs_plan and self.loop.plan is None:
             self.request_plan()
         now = self.now()
-        waiting = self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
-        if self.state is None or waiting:
+        if self.cmd_pub.get_subscription_count() < self.p['min_subscribers']:
             cmd = self.loop.step(now, None, 0.0, now)
-            if waiting:
-                cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
-                self.state_problem = None
+            cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
         else:
-            stamp, x, received = self.state
+            stamp, x, received = self.state if self.state else (now, None, now)
             cmd = self.loop.step(stamp, x, now - received, now)
-        waiting_plan = self.loop.needs_plan and self.loop.plan is None
-        problems = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
-        if cmd.level == 'ERROR' and problems:
-            cmd.message += f' ({"; ".join(problems)})'
+            waiting_plan = self.loop.needs_plan and self.loop.plan is None
+            reasons = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
+            if cmd.level == 'ERROR' and reasons:
+                cmd.message += f' ({"; ".join(reasons)})'
         self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
         if cmd.prediction is not None:
             t, x, u = cmd.prediction
@@ -177,7 +174,8 @@ class NMPCNode(Node):
         self.last_step_wall = time.monotonic()
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
-            self.get_logger().warn(cmd.message) if cmd.level == 'WARN' else self.get_logger().error(cmd.message)
+            log = self.get_logger().warn if cmd.level == 'WARN' else self.get_logger().error
+            log(cmd.message)
         self.last_level, self.last_message = cmd.level, cmd.message
 
     def on_watchdog(self):
@@ -194,9 +192,6 @@ class NMPCNode(Node):
         values = dict(values, mode=self.p['mode'])
         self.diag_pub.publish(diagnostics(f'{self.get_name()}: control', level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
-
-    def close(self):
-        pass
 
 
 main = main_for(NMPCNode)

@@ -76,8 +76,5 @@ class PlannerNode(Node):
         self.diag_pub.publish(diagnostics(f'{self.get_name()}: plan_trajectory', level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
-    def close(self):
-        pass
-
 
 main = main_for(PlannerNode, threads=2)

@@ -50,7 +50,8 @@ def run(make_node, args=None, threads: int = 1) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        node.close()
+        if hasattr(node, 'close'):  # nodes with threads of their own stop them first
+            node.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
@@ -58,5 +59,5 @@ def run(make_node, args=None, threads: int = 1) -> int:
 
 
 def main_for(make_node, threads: int = 1):
-    """A console-script entry point for ``make_node`` (a node class with a ``close()`` method)."""
+    """A console-script entry point for ``make_node`` (a node class; an optional ``close()`` stops its threads)."""
     return lambda: sys.exit(run(make_node, sys.argv, threads))
