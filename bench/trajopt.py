@@ -12,14 +12,13 @@ import math
 import shlex
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.peers import opti  # noqa: E402
-from bench.peers.common import Case, Problem, Result  # noqa: E402
+from bench.peers.common import Case, Problem, Result, versions  # noqa: E402
 from nmpc_ros import planner, problems, transcription  # noqa: E402
 from nmpc_ros.accuracy import dynamics_error  # noqa: E402
 
@@ -157,16 +156,6 @@ def print_ratios(rows: list, ours: dict):
                   f' = {peer_s / our_s:.1f}x{verdict}{"" if valid(r, ours) else "   (INVALID: costs differ)"}')
 
 
-def versions() -> str:
-    found = []
-    for name in ('casadi', 'drake'):
-        try:
-            found.append(f'{name} {metadata.version(name)}')
-        except metadata.PackageNotFoundError:
-            pass
-    return ', '.join(found)
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeats', type=int, default=7, help='solver calls per median (>= 5)')
@@ -177,7 +166,7 @@ def main():
     pl = planner.Planner(cartpole_params())
     problem = problem_of(pl)
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (medians of {args.repeats} solves; '
-          f'{versions()})')
+          f'{versions(("casadi", "drake"))})')
     print(f'problem: {problem}\n')
     cases = [OursCase(pl, m, N) for m in transcription.METHODS for N in KNOTS]
     rows = measure(cases + opti.cases(problem, KNOTS) + drake_cases(problem), args.repeats)

@@ -6,6 +6,7 @@ import statistics
 import time
 from collections import defaultdict
 from dataclasses import dataclass
+from importlib import metadata
 from typing import Optional
 
 
@@ -42,6 +43,17 @@ def dynamics(p: Problem, x, u, sin, cos) -> list:
 def straight_line(p: Problem, s: float) -> list:
     """The guess at time s·T (s in [0, 1]): linear from start to goal (the control guess is 0)."""
     return [a + s * (b - a) for a, b in zip(p.start, p.goal)]
+
+
+def versions(names) -> str:
+    """'name version, ...' of the installed distributions among ``names``."""
+    found = []
+    for name in names:
+        try:
+            found.append(f'{name} {metadata.version(name)}')
+        except metadata.PackageNotFoundError:
+            pass
+    return ', '.join(found)
 
 
 def timed(fn, *args):
