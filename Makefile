@@ -13,7 +13,7 @@ export AMENT_PREFIX_PATH := $(PREFIX)
 
 .PHONY: setup system-deps run test bench clean
 
-setup: system-deps $(VENV)/.package
+setup: system-deps $(VENV)/.prepared
 
 # Debian packages for MuJoCo's off-screen rendering (EGL with Mesa's software renderer): installed when
 # missing if we are root, else named.
@@ -45,6 +45,12 @@ $(VENV)/.package: $(VENV)/.interfaces setup.py setup.cfg package.xml resource/nm
 	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
 	$(PIP) install --quiet --no-deps --no-build-isolation .
 	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
+	touch $@
+
+# The default robot's controller uses JIT-compiled solvers: compile them now (about 30 s, cached under
+# ~/.cache/nmpc_ros) rather than when the node starts.
+$(VENV)/.prepared: $(VENV)/.package
+	$(VENV)/bin/nmpc-ros prepare --robot cartpole
 	touch $@
 
 # The main job: simulator + planner + NMPC on the default robot, with a summary at the end.

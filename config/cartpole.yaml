@@ -43,6 +43,10 @@ nmpc_node:
     solver: fatrop
     solver_options:        # per solver: the CasADi nlpsol options used when that solver is chosen
       fatrop:
+        jit: true          # compiled NLP functions, cached (nmpc_ros/solvers.py); `make setup` compiles them
+        compiler: shell
+        jit_options:
+          flags: [-O1]
         fatrop:
           max_iter: 50
       ipopt:

@@ -3,9 +3,18 @@
 Backends: ipopt (interior point, default), fatrop (structure-exploiting interior point; multiple
 shooting only) and sqpmethod (SQP with the qrqp QP solver; one iteration per solve gives a
 real-time-iteration scheme). Options come from configuration and are merged over quiet defaults.
+
+With the option ``jit: true`` CasADi compiles the NLP's functions to machine code (several times faster
+to evaluate, but tens of seconds to compile). Such solvers are cached: saved with the compiled code
+embedded, keyed by the NLP, the options and the CasADi version, under $NMPC_ROS_CACHE (default
+~/.cache/nmpc_ros), and loaded in a fraction of a second next time.
 """
 import copy
+import hashlib
+import json
+import os
 import time
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -41,7 +50,33 @@ def build(transcription, solver: str = 'ipopt', options: dict = None) -> ca.Func
     opts = merge(DEFAULTS[solver], options or {})
     if solver == 'fatrop':
         opts['equality'] = transcription.equality
-    return ca.nlpsol(f'{transcription.name}_{solver}', solver, transcription.nlp, opts)
+    name = f'{transcription.name}_{solver}'
+    if opts.get('jit'):
+        return compiled(name, solver, transcription.nlp, opts)
+    return ca.nlpsol(name, solver, transcription.nlp, opts)
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get('NMPC_ROS_CACHE') or Path.home() / '.cache' / 'nmpc_ros')
+
+
+def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
+    """The jit-compiled nlpsol for ``nlp`` and ``opts``: from the cache, or compiled now and cached.
+
+    The compiled library lives beside the cache entry (CasADi unpacks it there again on loading).
+    """
+    signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
+    key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
+    path = cache_dir() / f'{name}_{key[:20]}.casadi'
+    if not path.is_file():
+        work = path.with_suffix('.lib')
+        work.mkdir(parents=True, exist_ok=True)
+        function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
+                                                             'jit_options': {'directory': f'{work}{os.sep}'}}))
+        partial = path.with_name(f'{path.name}.{os.getpid()}.partial')
+        function.save(str(partial))
+        os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
+    return ca.Function.load(str(path))
 
 
 class OCPSolver:

@@ -7,6 +7,7 @@ import pytest
 from cases import planner_for
 from nmpc_ros import config, problems
 from nmpc_ros.control.lqr import care, lqr_gain
+from nmpc_ros.control.reference import AngleTracker
 from nmpc_ros.control.supervisor import ControlLoop
 from nmpc_ros.nodes.nmpc_node import SCHEMA
 from nmpc_ros.solvers import OCPSolver
@@ -146,3 +147,16 @@ def test_commands_are_clamped_and_never_nan(plan):
     assert np.all(np.abs(loop.step(0.5, x[50], 0.0, 0.5).u) <= 20.0)
     with pytest.raises(ValueError, match='finite'):
         loop.set_plan(t, x, np.full_like(u, np.nan), start=0.0)
+
+
+def test_angle_tracker_keeps_angles_continuous_and_recenters_only_far_away():
+    track = AngleTracker([1])
+    ref = np.array([0.0, np.pi, 0.0, 0.0])
+    # swinging about hanging-down: no jump between 0 and 2 pi (wrapping near pi would jump)
+    seen = [track(np.array([0.0, a, 0.0, 0.0]), ref)[1] for a in (0.1, -0.1, 0.2, -0.3)]
+    assert seen == pytest.approx([0.1, -0.1, 0.2, -0.3])
+    # a wrapping encoder (angles in (-pi, pi]) still reads continuously
+    assert track(np.array([0.0, -0.3 + 2 * np.pi, 0.0, 0.0]), ref)[1] == pytest.approx(-0.3)
+    # after a full extra turn the pole is upright again: recentred near the reference
+    fresh = AngleTracker([1])
+    assert fresh(np.array([0.0, 3 * np.pi, 0.0, 0.0]), ref)[1] == pytest.approx(np.pi)

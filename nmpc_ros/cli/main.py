@@ -4,7 +4,7 @@ import sys
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, plan, topics
+from . import echo, launch, plan, prepare, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -25,6 +25,7 @@ def parser() -> argparse.ArgumentParser:
 
     launch.add_parser(sub)
     plan.add_parser(sub)
+    prepare.add_parser(sub)
     return p
 
 

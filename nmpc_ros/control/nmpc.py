@@ -13,7 +13,10 @@ import numpy as np
 from .. import problems, transcription
 from ..solvers import OCPSolver, merge
 
-RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp'}
+# One SQP iteration per step; the QP solver is capped too (an uncapped qrqp took ~90 ms on a few steps).
+RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp',
+               'qpsol_options': {'max_iter': 50, 'print_iter': False, 'print_header': False,
+                                 'error_on_fail': False}}
 
 
 @dataclass
@@ -57,15 +60,19 @@ class NMPC:
         return t0 + self.dt * np.arange(self.N + 1)
 
     def warm_start(self, elapsed: float):
-        """The previous solution moved ``elapsed`` s forward: primal values sampled through its own
-        interpolation at the new knot times (held at its end), duals shifted by whole intervals."""
-        prev, tr, T = self.previous, self.solver.transcription, self.N * self.dt
+        """The previous solution moved ``elapsed`` s forward: shifted by whole intervals, and when
+        ``elapsed`` is not a whole number of them, its primal values re-sampled through its own
+        interpolation at the new knot times (held at its end)."""
+        prev, tr = self.previous, self.solver.transcription
+        intervals = int(round(elapsed / self.dt))
+        moved = prev
+        for _ in range(min(intervals, self.N)):
+            moved = tr.shift(moved)
+        if abs(elapsed - intervals * self.dt) < 1e-9:
+            return moved
         knots = self.dt * np.arange(self.N + 1)
         x, u = prev.sample(knots + elapsed)
-        moved = prev
-        for _ in range(min(int(round(elapsed / self.dt)), self.N)):
-            moved = tr.shift(moved)
-        return replace(moved, w=tr.initial_guess(knots, x, u, T))
+        return replace(moved, w=tr.initial_guess(knots, x, u, self.N * self.dt))
 
     def step(self, x, x_ref, u_ref, t: float = None) -> StepResult:
         """Solve from state x (nx,) measured at time t [s] for references x_ref (N+1, nx), u_ref (N+1, nu) at

@@ -44,3 +44,27 @@ def wrap_near(x, x_ref, angles) -> np.ndarray:
         d = x[angles] - x_ref[angles]
         x[angles] = x_ref[angles] + (d + np.pi) % (2 * np.pi) - np.pi
     return x
+
+
+class AngleTracker:
+    """Measured angles (state indices ``angles``) for a controller that penalizes their distance to a
+    reference: made continuous from step to step, and moved by whole turns only when more than 3π/2
+    from the reference. (Wrapping each measurement to within π of the reference would make a pole that
+    swings about hanging-down jump between 0 and 2π, and spoil every warm start.)"""
+
+    def __init__(self, angles):
+        self.angles, self.last = list(angles), None
+
+    def __call__(self, x, x_ref) -> np.ndarray:
+        x = np.array(x, float)
+        if not self.angles:
+            return x
+        a = x[self.angles]
+        if self.last is not None:
+            a = self.last + (a - self.last + np.pi) % (2 * np.pi) - np.pi
+        ref = np.asarray(x_ref, float)[self.angles]
+        far = np.abs(a - ref) > 1.5 * np.pi
+        a = np.where(far, a - 2 * np.pi * np.round((a - ref) / (2 * np.pi)), a)
+        self.last = a
+        x[self.angles] = a
+        return x

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .nmpc import NMPC
-from .reference import PlanReference, Setpoint, wrap_near
+from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
 
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
@@ -57,6 +57,7 @@ class ControlLoop:
         self.mode = params['mode']
         self.period = 1.0 / params['rate']
         self.angles = [model.state_names.index(j) for j in params['wrap_angles']]
+        self.track_angles = AngleTracker(self.angles)
         self.nmpc = None
         if self.mode in ('setpoint', 'track'):
             self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
@@ -109,7 +110,7 @@ class ControlLoop:
         times = self.nmpc.horizon_times(t)
         ref = self.setpoint if self.mode == 'setpoint' else self.plan
         x_ref, u_ref = ref.at(times - (self.plan_start if self.mode == 'track' else 0.0))
-        r = self.nmpc.step(wrap_near(x, x_ref[0], self.angles), x_ref, u_ref, t)
+        r = self.nmpc.step(self.track_angles(x, x_ref[0]), x_ref, u_ref, t)
         self.window.solve_times.append(r.solve_time)
         self.window.iterations.append(r.iterations)
         if r.success:

@@ -1,11 +1,13 @@
 """nmpc_node: the closed loop's controller.
 
 Subscribes /joint_states (any joint order) and the planner's /planner_node/trajectory (transient-local),
-runs the control loop (nmpc_ros.control.supervisor) on a timer at ``rate`` on the node's clock (sim
-time with use_sim_time), and publishes /effort_controller/commands, ~/predicted_trajectory and
-/diagnostics. In the plan modes it asks the planner for a plan from the current state at start-up and
-follows every plan the planner publishes afterwards. A steady-clock watchdog keeps commanding the safe
-value if the timer stops (e.g. /clock stopped with the simulator).
+runs the control loop (nmpc_ros.control.supervisor) and publishes /effort_controller/commands,
+~/predicted_trajectory and /diagnostics. A control step runs when a state arrives at least one period
+(1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow fresh
+states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no state
+comes (the safe command, ERROR). In the plan modes it asks the planner for a plan from the current state
+at start-up and follows every plan the planner publishes afterwards. A steady-clock watchdog keeps
+commanding the safe value if even the timer stops (e.g. /clock stopped with the simulator).
 """
 import time
 
@@ -72,6 +74,7 @@ class NMPCNode(Node):
         self.state_problem = 'no /joint_states received yet'
         self.plan_problem = None
         self.last_step_wall = time.monotonic()
+        self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
         self.plan_requested_at = None
 
@@ -114,6 +117,8 @@ class NMPCNode(Node):
             return
         self.state = (seconds(msg.header.stamp), x, self.now())
         self.state_problem = None
+        if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
+            self.control_step()
 
     def on_plan(self, msg: JointTrajectory):
         try:
@@ -151,16 +156,24 @@ class NMPCNode(Node):
 
     # -- the loop -------------------------------------------------------------------------------------
     def on_timer(self):
-        started = time.perf_counter()
         if self.loop.needs_plan and self.loop.plan is None:
             self.request_plan()
+        if self.now() - self.last_step_clock > 1.5 * self.loop.period:  # no state has triggered a step
+            self.control_step()
+
+    def holding(self) -> bool:
+        return self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
+
+    def control_step(self):
+        """One period of the loop on the latest state; publishes the command (and the horizon)."""
+        started = time.perf_counter()
         now = self.now()
-        if self.cmd_pub.get_subscription_count() < self.p['min_subscribers']:
-            cmd = self.loop.step(now, None, 0.0, now)
+        stamp, x, received = self.state if self.state else (now, None, now)
+        cmd = self.loop.step(stamp, x, now - received, now)
+        if self.holding():  # keep the solution warm, but command nothing yet
+            cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'ERROR', None
             cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
         else:
-            stamp, x, received = self.state if self.state else (now, None, now)
-            cmd = self.loop.step(stamp, x, now - received, now)
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
             reasons = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
             if cmd.level == 'ERROR' and reasons:
@@ -169,9 +182,10 @@ class NMPCNode(Node):
         if cmd.prediction is not None:
             t, x, u = cmd.prediction
             self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
-        if time.perf_counter() - started > self.loop.period:
-            self.loop.deadline_missed()
-        self.last_step_wall = time.monotonic()
+        if time.perf_counter() - started > self.loop.period and not self.holding():
+            self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
+        self.last_step_wall, self.last_step_clock = time.monotonic(), now
+        self.last_step_stamp = stamp if x is not None else self.last_step_stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
             log = self.get_logger().warn if cmd.level == 'WARN' else self.get_logger().error

@@ -1,22 +1,19 @@
 """The common ``main`` of every node: init, spin, clean exit on Ctrl-C/SIGTERM, exit code 2 on bad start-up.
 
-rclpy's own signal handler would shut the context down while callbacks and node threads are still
-running (their publishes then fail). Instead SIGINT and SIGTERM raise KeyboardInterrupt in the main
-thread, and the node is stopped in order: its threads (``close``), the executor, the node, the context.
+rclpy's own signal handler would shut the context down while callbacks and node threads still run (their
+publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
+Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
+sees it and stops the node in order: its threads (``close``), the executor, the node, the context.
 """
 import signal
 import sys
+import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-
 SIGNAL_POLL_S = 0.1
-
-
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def run(make_node, args=None, threads: int = 1) -> int:
@@ -24,32 +21,27 @@ def run(make_node, args=None, threads: int = 1) -> int:
 
     threads > 1 spins a MultiThreadedExecutor (for nodes whose long callbacks must not block the rest;
     give those callbacks a reentrant group: a blocked mutually exclusive one makes that executor spin hot).
-
     A ValueError (ParameterError included) or FileNotFoundError while building the node is a refused
     start-up: its message goes to stderr and the exit code is 2.
     """
+    stop = threading.Event()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     try:
         node = make_node()
     except (ValueError, FileNotFoundError) as e:
         print(f'[FATAL] {e}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
-    except KeyboardInterrupt:
-        rclpy.try_shutdown()
-        return 0
     executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while rclpy.ok():  # a bounded wait lets the interpreter run the signal handler
+        while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=SIGNAL_POLL_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
         executor.shutdown()
