@@ -71,11 +71,16 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
     if not path.is_file():
         work = path.with_suffix('.lib')
         work.mkdir(parents=True, exist_ok=True)
-        function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
-                                                             'jit_options': {'directory': f'{work}{os.sep}'}}))
-        partial = path.with_name(f'{path.name}.{os.getpid()}.partial')
-        function.save(str(partial))
-        os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
+        cwd = os.getcwd()
+        os.chdir(work)  # CasADi writes the generated C source to the working directory
+        try:
+            function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
+                                                                 'jit_options': {'directory': f'{work}{os.sep}'}}))
+            partial = path.with_name(f'{path.name}.{os.getpid()}.partial')
+            function.save(str(partial))
+            os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
+        finally:
+            os.chdir(cwd)
     return ca.Function.load(str(path))
 
 
