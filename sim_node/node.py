@@ -6,7 +6,6 @@ paced by ``real_time_factor``.
 """
 import threading
 
-import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
