@@ -77,6 +77,7 @@ class NMPCNode(Node):
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
         self.plan_requested_at = None
+        self.pending_plan = None      # (t, x, u) received while holding: its clock starts with the commands
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', DEPTH_1)
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
@@ -121,17 +122,26 @@ class NMPCNode(Node):
             self.control_step()
 
     def on_plan(self, msg: JointTrajectory):
+        if list(msg.joint_names) != list(self.model.joint_names):
+            return self._reject_plan(f'joints {list(msg.joint_names)}, expected {list(self.model.joint_names)}')
+        plan = trajectory_arrays(msg)
+        if self.holding():
+            self.pending_plan = plan
+        else:
+            self.follow(plan, self.state[0] if self.state else 0.0)
+
+    def follow(self, plan, start: float):
+        """Follow ``plan`` (t, x, u) from time ``start`` [s] on, or say why not."""
         try:
-            if list(msg.joint_names) != list(self.model.joint_names):
-                raise ValueError(f'joints {list(msg.joint_names)}, expected {list(self.model.joint_names)}')
-            t, x, u = trajectory_arrays(msg)
-            start = self.state[0] if self.state else 0.0
-            self.loop.set_plan(t, x, u, start)
+            self.loop.set_plan(*plan, start)
         except (ValueError, IndexError) as e:
-            self._publish_diag('ERROR', f'rejected plan: {e}', {})
-            self.get_logger().error(f'rejected plan: {e}')
-            return
-        self.get_logger().info(f'following a plan of {len(t)} points over {t[-1]:.3f} s from t = {start:.3f} s')
+            return self._reject_plan(str(e))
+        self.get_logger().info(f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s '
+                               f'from t = {start:.3f} s')
+
+    def _reject_plan(self, why: str):
+        self._publish_diag('ERROR', f'rejected plan: {why}', {})
+        self.get_logger().error(f'rejected plan: {why}')
 
     def request_plan(self):
         """Ask the planner for a plan from the current state (once per plan_retry while none is there)."""
@@ -169,8 +179,12 @@ class NMPCNode(Node):
         started = time.perf_counter()
         now = self.now()
         stamp, x, received = self.state if self.state else (now, None, now)
+        holding = self.holding()
+        if self.pending_plan is not None and not holding:
+            self.follow(self.pending_plan, stamp)
+            self.pending_plan = None
         cmd = self.loop.step(stamp, x, now - received, now)
-        if self.holding():  # keep the solution warm, but command nothing yet
+        if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'ERROR', None
             cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
         else:
@@ -182,14 +196,16 @@ class NMPCNode(Node):
         if cmd.prediction is not None:
             t, x, u = cmd.prediction
             self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
-        if time.perf_counter() - started > self.loop.period and not self.holding():
+        if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock = time.monotonic(), now
         self.last_step_stamp = stamp if x is not None else self.last_step_stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
-            log = self.get_logger().warn if cmd.level == 'WARN' else self.get_logger().error
-            log(cmd.message)
+            if cmd.level == 'WARN':  # (rclpy ties a severity to each logging call site)
+                self.get_logger().warn(cmd.message)
+            else:
+                self.get_logger().error(cmd.message)
         self.last_level, self.last_message = cmd.level, cmd.message
 
     def on_watchdog(self):
