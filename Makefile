@@ -15,13 +15,15 @@ export AMENT_PREFIX_PATH := $(PREFIX)
 
 setup: system-deps $(VENV)/.prepared
 
-# Debian packages for MuJoCo's off-screen rendering (EGL with Mesa's software renderer): installed when
-# missing if we are root, else named.
+# Debian packages for MuJoCo's off-screen rendering (EGL with Mesa's software renderer; only `--video`
+# and its test need them): installed when missing if we are root, else named in a warning.
 SYSTEM_DEPS := libegl1 libgl1-mesa-dri
 system-deps:
 	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ls /usr/lib/*/dri/swrast_dri.so > /dev/null 2>&1; then \
-	  if [ "$$(id -u)" = 0 ]; then apt-get install -y -q $(SYSTEM_DEPS) > /dev/null; \
-	  else echo "missing system packages: sudo apt-get install -y $(SYSTEM_DEPS)"; exit 1; fi; fi
+	  if [ "$$(id -u)" = 0 ]; then \
+	    apt-get install -y -q $(SYSTEM_DEPS) > /dev/null 2>&1 || \
+	      (apt-get update -q > /dev/null && apt-get install -y -q $(SYSTEM_DEPS) > /dev/null); \
+	  else echo "warning: off-screen rendering needs: sudo apt-get install -y $(SYSTEM_DEPS)"; fi; fi
 
 $(VENV)/.deps: requirements.txt constraints.txt
 	python3 -m venv $(VENV)

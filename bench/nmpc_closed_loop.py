@@ -26,9 +26,9 @@ sys.path.insert(0, str(ROOT))
 from bench.peers.closed_loop import Controller, Loop, Plant, Tracking, outcome, stats_ms  # noqa: E402
 from bench.peers.common import versions  # noqa: E402
 from bench.peers.opti_nmpc import OptiNMPC  # noqa: E402
-from nmpc_ros import config, problems  # noqa: E402
+from nmpc_ros import problems  # noqa: E402
+from nmpc_ros.control import settings  # noqa: E402
 from nmpc_ros.control.supervisor import ControlLoop  # noqa: E402
-from nmpc_ros.nodes.nmpc_node import SCHEMA  # noqa: E402
 
 # The issue's benchmark problem; the configuration must say the same.
 SPEC = {'horizon_steps': 40, 'dt': 0.05, 'Q': [10.0, 10.0, 0.1, 0.1], 'R': [0.01], 'Qf': [100.0, 100.0, 1.0, 1.0],
@@ -53,9 +53,7 @@ outcome (worst over runs): settle = time from which |theta - pi| < 0.05 rad for 
 def node_params(solver: str) -> dict:
     """nmpc_node's validated parameters from config/cartpole.yaml with ``solver``; exits if the
     configuration is not the issue's benchmark problem."""
-    values = config.node_values(config.robot_file('cartpole'), 'nmpc_node')
-    values['solver'] = solver
-    p = config.validate(SCHEMA, values)
+    p = settings.configured('cartpole', solver=solver)
     wrong = {k: p[k] for k, v in SPEC.items() if (p[k] != v if isinstance(v, str) else not np.allclose(p[k], v))}
     if wrong:
         raise SystemExit(f'bench: config/cartpole.yaml nmpc_node differs from the benchmark problem: {wrong}')

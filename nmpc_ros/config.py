@@ -42,10 +42,14 @@ def robot_file(robot: str) -> Path:
     return path
 
 
-def resolve(path: str) -> Path:
-    """A file named in a config: absolute, or relative to the config folder."""
+def resolve(path: str, name: str = 'mjcf') -> Path:
+    """The existing file that parameter ``name`` gives as ``path``: absolute, or relative to the config
+    folder. Raises ParameterError if there is no such file."""
     p = Path(path)
-    return p if p.is_absolute() else config_dir() / p
+    p = p if p.is_absolute() else config_dir() / p
+    if not p.is_file():
+        raise ParameterError(f'{name}: no such file {p}')
+    return p
 
 
 def flatten(tree: dict, prefix: str = '') -> dict:
@@ -174,7 +178,6 @@ def validate(schema, values: dict, ignore=()) -> dict:
     if errors:
         raise ParameterError('invalid parameters: ' + '; '.join(errors))
     return out
-
 
 
 def unflatten(flat: dict) -> dict:

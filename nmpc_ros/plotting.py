@@ -5,7 +5,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the off-screen backend)
 
 
-def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=None, marker='o'):
+def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=None):
     """Write a 3-panel PNG to ``path``: x[:, :nq], x[:, nq:], u against t [s], one marker per knot.
 
     dense: optional (t, x, u) drawn as lines (e.g. the method's own interpolation between the knots).
@@ -20,7 +20,7 @@ def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=N
             if dense is not None:
                 dv = [dense[1][:, :nq], dense[1][:, nq:], dense[2]][i]
                 (line,) = ax.plot(dense[0], dv[:, j], '-', label=name)
-            ax.plot(t, values[:, j], marker, ms=3, color=line.get_color() if line else None,
+            ax.plot(t, values[:, j], 'o', ms=3, color=line.get_color() if line else None,
                     label=None if line else name)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)

@@ -42,10 +42,7 @@ def vector(p: dict, name: str, n: int, empty) -> np.ndarray:
 
 def model_of(p: dict) -> models.Model:
     """The CasADi model named by the ``robot`` and ``mjcf`` parameters."""
-    path = resolve(p['mjcf'])
-    if not path.is_file():
-        raise ParameterError(f'mjcf: no such file {path}')
-    return models.load(p['robot'], path)
+    return models.load(p['robot'], resolve(p['mjcf']))
 
 
 def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False, T_bounds=(0.0, np.inf),
@@ -53,10 +50,10 @@ def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False
     """The OCP the parameters describe; its reference is r = [x_ref; u_ref] (nx + nu)."""
     nx, nu = model.nx, model.nu
     Q, R, fuel = vector(p, 'Q', nx, 0.0), vector(p, 'R', nu, 0.0), vector(p, 'fuel', nu, 0.0)
-    for name, w in (('Q', Q), ('R', R)):
-        if np.any(w < 0):
-            raise ParameterError(f'{name}: weights must be >= 0')
     Qf = vector(p, 'Qf', nx, None)
+    for name, w in (('Q', Q), ('R', R), ('fuel', fuel), ('Qf', Qf)):
+        if w is not None and np.any(w < 0):
+            raise ParameterError(f'{name}: weights must be >= 0')
     return OCP(model, quadratic_cost(Q, R, fuel), None if Qf is None else quadratic_terminal(Qf), nr=nx + nu,
                x_lb=vector(p, 'state_lower', nx, -np.inf), x_ub=vector(p, 'state_upper', nx, np.inf),
                u_lb=vector(p, 'control_lower', nu, -np.inf), u_ub=vector(p, 'control_upper', nu, np.inf),

@@ -89,7 +89,6 @@ class OCPSolver:
 
     def __init__(self, transcription, solver: str = 'ipopt', options: dict = None):
         self.transcription = transcription
-        self.solver_name = solver
         self.solver = build(transcription, solver, options)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None) -> Trajectory:

@@ -43,10 +43,7 @@ class SimNode(Node):
         super().__init__('sim_node', allow_undeclared_parameters=True,
                          automatically_declare_parameters_from_overrides=True)
         p = parameters.load(self, SCHEMA)
-        mjcf = resolve(p['mjcf'])
-        if not mjcf.is_file():
-            raise FileNotFoundError(f'mjcf: no model file {mjcf}')
-        self.sim = Simulator(mjcf, p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
+        self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
                              {b: float(f) for b, f in p['body_mass_scale'].items()})
         self.publish_period = 1.0 / p['publish_rate']
         self.steps_per_tick = max(1, round(1.0 / (p['clock_rate'] * self.sim.timestep)))

@@ -118,6 +118,7 @@ def test_launch_file_starts_installed_executables_with_robot_config():
     assert set(arguments) == {'robot', 'mode'}
     default = next(k.value.value for k in arguments['robot'].keywords if k.arg == 'default_value')
     assert (REPO / 'config' / f'{default}.yaml').is_file()
-    assert 'get_package_share_directory' in calls and 'Node' in calls
+    # the robot's parameters file from the package's own lookup, and only the nodes it has a section for
+    assert {'robot_file', 'has_section', 'Node'} <= set(calls)
     strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
-    assert {'nmpc_ros', 'config', '.yaml'} <= strings
+    assert 'nmpc_ros' in strings

@@ -3,7 +3,7 @@ import pytest
 import rclpy
 
 from nmpc_ros import config, planner
-from nmpc_ros.nodes.nmpc_node import SCHEMA as NMPC_SCHEMA
+from nmpc_ros.control.settings import SCHEMA as NMPC_SCHEMA
 from sim_node.node import SCHEMA as SIM_SCHEMA
 
 ROBOTS = sorted(p.stem for p in config.config_dir().glob('*.yaml'))

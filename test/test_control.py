@@ -6,10 +6,10 @@ import pytest
 
 from cases import planner_for
 from nmpc_ros import config, problems
-from nmpc_ros.control.lqr import care, lqr_gain
+from nmpc_ros.control.lqr import care
 from nmpc_ros.control.reference import AngleTracker
 from nmpc_ros.control.supervisor import ControlLoop
-from nmpc_ros.nodes.nmpc_node import SCHEMA
+from nmpc_ros.control import settings
 from nmpc_ros.solvers import OCPSolver
 from sim_node.sim import Simulator
 
@@ -17,9 +17,7 @@ CARTPOLE_XML = config.config_dir() / 'models' / 'cartpole.xml'
 
 
 def nmpc_params(**overrides) -> dict:
-    values = config.node_values(config.robot_file('cartpole'), 'nmpc_node')
-    values.update(overrides)
-    return config.validate(SCHEMA, values)
+    return settings.configured('cartpole', **overrides)
 
 
 def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None):
@@ -58,7 +56,7 @@ def test_care_matches_the_analytic_double_integrator_solution():
     A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
     P = care(A, B, np.eye(2), np.eye(1))
     assert np.allclose(P, [[np.sqrt(3), 1], [1, np.sqrt(3)]], atol=1e-12)
-    K, _ = lqr_gain(A, B, np.eye(2), np.eye(1))
+    K = B.T @ P  # R = 1
     assert np.all(np.linalg.eigvals(A - B @ K).real < 0)
 
 
@@ -160,3 +158,23 @@ def test_angle_tracker_keeps_angles_continuous_and_recenters_only_far_away():
     # after a full extra turn the pole is upright again: recentred near the reference
     fresh = AngleTracker([1])
     assert fresh(np.array([0.0, 3 * np.pi, 0.0, 0.0]), ref)[1] == pytest.approx(np.pi)
+
+
+def test_an_implausible_state_gets_the_safe_command_without_a_solve():
+    cmd = safe_loop().step(0.0, np.array([0.0, 0.0, 1e10, 0.0]), 0.0, 0.0)
+    assert cmd.level == 'ERROR' and 'implausible state' in cmd.message and np.all(cmd.u == 0)
+
+
+def test_configured_control_limits_hold_in_every_mode(plan):
+    t, x, u = plan
+    for mode in ('open_loop', 'tvlqr'):
+        loop = safe_loop(mode=mode, control_lower=[-5.0], control_upper=[5.0])
+        loop.set_plan(t, x, u, start=0.0)
+        assert np.abs(loop.step(0.3, x[30] + 0.5, 0.0, 0.3).u[0]) <= 5.0
+
+
+def test_parameters_that_do_not_fit_the_model_are_refused():
+    with pytest.raises(config.ParameterError, match='safe_command: needs 1 values'):
+        safe_loop(safe_command=[0.0, 0.0])
+    with pytest.raises(config.ParameterError, match='tvlqr mode needs tvlqr_Q'):
+        safe_loop(mode='tvlqr', tvlqr_Q=[])

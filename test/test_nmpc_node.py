@@ -7,7 +7,9 @@ import pytest
 from PIL import Image
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from rosproc import CARTPOLE_YAML, Process, cli, node_argv, run
 
@@ -105,3 +107,29 @@ def test_bad_parameters_are_refused_at_start_up():
     assert r.returncode == 2 and 'rate: must be > 0' in r.stderr + r.stdout
     r = run(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:wrap_angles': '[elbow]'}), timeout=60.0)
     assert r.returncode == 2 and 'wrap_angles: no state named elbow' in r.stderr + r.stdout
+
+
+def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller):
+    proc = controller(mode='track')
+    bad = JointTrajectory(joint_names=['slider', 'hinge'], points=[
+        JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0, 0.0], effort=[0.0]),
+        JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0], effort=[0.0])])
+    pub = ros.node.create_publisher(JointTrajectory, '/planner_node/trajectory',
+                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    try:
+        assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
+        with ros.record(DiagnosticArray, '/diagnostics') as got:
+            pub.publish(bad)
+            drive(ros, good(150), 1.5)
+    finally:
+        ros.node.destroy_publisher(pub)
+    diags = [s for _, d in got for s in d.status]
+    assert errors(diags, 'rejected plan: trajectory points need 2 positions'), [s.message for s in diags]
+    assert proc.proc.poll() is None
+
+
+def test_launch_refuses_bad_overrides_before_starting_anything(tmp_path):
+    r = run(cli('launch', '--robot', 'cartpole', '--set', 'nmpc_node.wrap_angles=[elbow]', '--duration', 5),
+            cwd=tmp_path, timeout=60.0)
+    assert r.returncode == 2 and 'wrap_angles: no state named elbow' in r.stderr
+    assert '[sim_node]' not in r.stdout

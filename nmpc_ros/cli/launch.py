@@ -9,10 +9,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from .. import config, problems
 from ..closed_loop import plot_run, summarize
-from ..control.supervisor import MODES
+from ..control import settings as controller
 from . import processes
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
@@ -28,7 +29,7 @@ SUMMARY_SCHEMA = [
 def add_parser(sub):
     p = sub.add_parser('launch', help='start the nodes for a robot; Ctrl-C stops them all')
     p.add_argument('--robot', default='cartpole', help='config/<robot>.yaml to use (default cartpole)')
-    p.add_argument('--mode', choices=MODES, help='controller mode (default: the config\'s)')
+    p.add_argument('--mode', choices=controller.MODES, help='controller mode (default: the config\'s)')
     p.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0 = until Ctrl-C)')
     p.add_argument('--nodes', nargs='+', choices=sorted(NODES),
                    help='which nodes to start (default: every node the robot\'s config has a section for)')
@@ -45,7 +46,8 @@ def add_parser(sub):
 
 
 def overrides(settings: list, mode) -> dict:
-    """{node: {param: value}} from NODE.PARAM=VALUE strings (and the mode for the controller)."""
+    """{node: {param: value}} from NODE.PARAM=VALUE strings (and the mode for the controller); values stay
+    text, which ROS reads as YAML (see ``typed``)."""
     out = {'nmpc_node': {'mode': mode}} if mode else {}
     for s in settings:
         key, sep, value = s.partition('=')
@@ -54,6 +56,11 @@ def overrides(settings: list, mode) -> dict:
             raise ValueError(f'--set needs NODE.PARAM=VALUE, got {s!r}')
         out.setdefault(node, {})[param] = value
     return out
+
+
+def typed(values: dict) -> dict:
+    """Override values as ROS reads them (YAML): '1.2' -> 1.2, '[hinge]' -> ['hinge']."""
+    return {k: yaml.safe_load(v) if isinstance(v, str) else v for k, v in values.items()}
 
 
 def pushes(specs: list) -> list:
@@ -73,14 +80,16 @@ def run(args) -> int:
     settings, schedule = overrides(args.set, args.mode), pushes(args.push)
     path = config.robot_file(args.robot)
     nodes = args.nodes or configured_nodes(path)
+    recording = 'nmpc' in nodes and 'sim' in nodes
+    what = summary_setup(args.robot, settings) if recording else None  # bad settings fail before starting
     with processes.stop_signals() as stop:
         recorder, procs = None, []
         try:
-            if 'nmpc' in nodes and 'sim' in nodes:
+            if recording:
                 # Record the whole motion: start the simulator, wait until its states are heard, and let
                 # the controller act only once both the simulator and the recorder take its commands.
                 from .recorder import Recorder
-                recorder = Recorder(problems.model_of(config.node_values(path, 'nmpc_node')))
+                recorder = Recorder(what['model'])
                 procs = processes.start(args.robot, ['sim_node'], args.params, settings)
                 if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
                     print(f'[launch] no /joint_states from sim_node within {STARTUP_S} s', file=sys.stderr)
@@ -101,43 +110,43 @@ def run(args) -> int:
             if recorder:
                 recorder.close()
     if recorder:
-        report(args, recorder, settings)
+        report(args, recorder, what)
     return code
 
 
-def goal_of(robot: str, settings: dict) -> tuple:
-    """(controller parameters, goal state) of this run: the setpoint, or the plan's goal."""
+def summary_setup(robot: str, settings: dict) -> dict:
+    """What the summary of this run needs, checked now: the controller's parameters (with the overrides),
+    its model, the goal (setpoint, or the plan's goal), the watched state and tolerance."""
     path = config.robot_file(robot)
-    nmpc = dict(config.node_values(path, 'nmpc_node'), **settings.get('nmpc_node', {}))
-    if nmpc.get('mode', 'setpoint') == 'setpoint':
-        return nmpc, np.asarray(nmpc['setpoint'], float)
-    goal = nmpc.get('plan_goal') or config.node_values(path, 'planner_node')['goal']
-    return nmpc, np.asarray(goal, float)
+    nmpc = controller.configured(robot, **typed(settings.get('nmpc_node', {})))
+    model = problems.model_of(nmpc)
+    checked = controller.resolve(model, nmpc)
+    goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
+        (nmpc['plan_goal'] or config.node_values(path, 'planner_node')['goal'])
+    sec = config.validate(SUMMARY_SCHEMA, config.node_values(path, LAUNCH_SECTION))
+    if sec['watch'] not in model.state_names:
+        raise config.ParameterError(f'{LAUNCH_SECTION}.watch: no state named {sec["watch"]!r}')
+    return {'nmpc': nmpc, 'model': model, 'goal': np.asarray(goal, float), 'section': sec,
+            'watch': model.state_names.index(sec['watch']), 'angles': checked['angles']}
 
 
-def report(args, recorder, settings):
+def report(args, recorder, what):
     """Print the summary of the recorded run and write its plot (and JSON, video)."""
     t, x, tu, u = recorder.arrays()
     if len(t) < 2:
         print('[launch] no closed-loop data recorded')
         return
-    path = config.robot_file(args.robot)
-    sec = config.validate(SUMMARY_SCHEMA, config.node_values(path, LAUNCH_SECTION))
-    model = recorder.model
-    nmpc, goal = goal_of(args.robot, settings)
-    watch = model.state_names.index(sec['watch'])
-    angles = [model.state_names.index(a) for a in nmpc.get('wrap_angles', [])]
-    s = summarize(t, x, tu, u, goal, watch, sec['tolerance'], angles)
+    model, goal, nmpc = what['model'], what['goal'], what['nmpc']
+    s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'])
     st = np.array(recorder.solve_times)
-    last = recorder.reports[-1][2] if recorder.reports else {}
     rates = [float(r[2]['rate']) for r in recorder.reports if 'rate' in r[2]]
-    s.update(robot=args.robot, mode=nmpc.get('mode', 'setpoint'),
+    s.update(robot=args.robot, mode=nmpc['mode'],
              solve_time_ms={'median': float(np.median(st)) if st.size else None,
                             'p95': float(np.percentile(st, 95)) if st.size else None,
                             'max': float(st.max()) if st.size else None, 'steps': int(st.size)},
              rate_hz=float(np.median(rates)) if rates else None,
              deadline_misses=int(sum(int(r[2].get('deadline_misses', 0)) for r in recorder.reports)),
-             last_status=recorder.reports[-1][1] if recorder.reports else '', last_values=last)
+             last_status=recorder.reports[-1][1] if recorder.reports else '')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot = out / f'{args.robot}_{s["mode"]}.png'
@@ -145,9 +154,9 @@ def report(args, recorder, settings):
              f'{args.robot} closed loop, {s["mode"]} mode',
              None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'])
     s['plot'] = str(plot)
-    print(format_summary(s, sec, model, goal[watch]))
+    print(format_summary(s, what['section'], model, goal[what['watch']]))
     if args.summary:
-        Path(args.summary).write_text(json.dumps({k: v for k, v in s.items() if k != 'last_values'}, indent=1))
+        Path(args.summary).write_text(json.dumps(s, indent=1))
     if args.video:
         from sim_node.render import render_gif
         render_gif(config.resolve(nmpc['mjcf']), t, x[:, :model.nq], args.video)

@@ -2,6 +2,7 @@
 import time
 
 from .. import config, problems
+from ..control import settings
 from ..control.supervisor import ControlLoop
 
 
@@ -12,12 +13,10 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..nodes.nmpc_node import SCHEMA
-    path = config.robot_file(args.robot)
-    if not config.has_section(path, 'nmpc_node'):
+    if not config.has_section(config.robot_file(args.robot), 'nmpc_node'):
         print(f'{args.robot}: no nmpc_node section, nothing to prepare')
         return 0
-    params = config.validate(SCHEMA, config.node_values(path, 'nmpc_node'))
+    params = settings.configured(args.robot)
     start = time.perf_counter()
     ControlLoop(problems.model_of(params), params)
     print(f'{args.robot}: controller ready ({params["solver"]}) in {time.perf_counter() - start:.1f} s')

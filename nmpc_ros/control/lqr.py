@@ -1,4 +1,4 @@
-"""Linearization and the continuous-time algebraic Riccati equation (LQR), numpy only."""
+"""Linearization (CasADi) and the continuous-time algebraic Riccati equation (numpy)."""
 import casadi as ca
 import numpy as np
 
@@ -26,8 +26,3 @@ def care(A, B, Q, R) -> np.ndarray:
         raise ValueError('no stabilizing Riccati solution (is the linearization stabilizable?)')
     return P
 
-
-def lqr_gain(A, B, Q, R):
-    """(K, P) of the infinite-horizon LQR u = -K x for x' = A x + B u."""
-    P = care(A, B, Q, R)
-    return np.linalg.solve(R, B.T @ P), P

@@ -11,11 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import settings
 from .nmpc import NMPC
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
-
-MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
 
 
 @dataclass
@@ -27,7 +26,6 @@ class Command:
     message: str
     solve_time: float = 0.0       # [s], 0 when nothing was solved
     iterations: int = 0
-    cost: float = float('nan')
     prediction: object = None     # (t (N+1,), x (N+1, nx), u (N+1, nu)) of the NMPC horizon, absolute t
 
 
@@ -37,6 +35,7 @@ class Window:
 
     solve_times: list = field(default_factory=list)
     iterations: list = field(default_factory=list)
+    costs: list = field(default_factory=list)
     step_times: list = field(default_factory=list)
     misses: int = 0
 
@@ -46,26 +45,26 @@ class Window:
                 'solve_time_median': float(np.median(st)) if st.size else 0.0,
                 'solve_time_max': float(st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
+                'cost_median': float(np.median(self.costs)) if self.costs else float('nan'),
                 'rate': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
 
 
 class ControlLoop:
-    """See the module docstring. ``params``: nmpc_node's validated parameters; ``model``: the robot."""
+    """See the module docstring. ``params``: validated against control.settings.SCHEMA; ``model``: the
+    robot. Raises ParameterError for parameters that do not fit the model."""
 
     def __init__(self, model, params: dict):
         self.model, self.p = model, params
+        self.v = settings.resolve(model, params)
         self.mode = params['mode']
         self.period = 1.0 / params['rate']
-        self.angles = [model.state_names.index(j) for j in params['wrap_angles']]
+        self.angles = self.v['angles']
         self.track_angles = AngleTracker(self.angles)
         self.nmpc = None
         if self.mode in ('setpoint', 'track'):
             self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
-            self.u_lb, self.u_ub = self.nmpc.ocp.u_lb, self.nmpc.ocp.u_ub
-        else:
-            self.u_lb, self.u_ub = model.u_min, model.u_max
-        self.safe = np.clip(np.asarray(params['safe_command'] or np.zeros(model.nu), float), self.u_lb, self.u_ub)
-        self.setpoint = Setpoint(params['setpoint'], params['setpoint_control'] or np.zeros(model.nu))
+        self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
+        self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
         self.window = Window()
@@ -85,8 +84,9 @@ class ControlLoop:
                              f'{self.model.nx} and {self.model.nu}')
         plan = PlanReference(t, x, u)
         if self.mode == 'tvlqr':
-            self.tvlqr = TVLQR(self.model, plan, self.p['tvlqr_Q'], self.p['tvlqr_R'], angles=self.angles)
+            self.tvlqr = TVLQR(self.model, plan, self.v['tvlqr_Q'], self.v['tvlqr_R'], angles=self.angles)
         self.plan, self.plan_start = plan, start
+        self.fallback = None
         if self.nmpc:
             self.nmpc.reset()
 
@@ -98,6 +98,8 @@ class ControlLoop:
             return self._safe('no valid state received yet')
         if state_age > self.p['state_timeout']:
             return self._safe(f'stale state: last one {state_age:.3f} s ago (timeout {self.p["state_timeout"]} s)')
+        if np.any(np.abs(x) > self.p['state_limit']):
+            return self._safe(f'implausible state {np.asarray(x).tolist()} (state_limit {self.p["state_limit"]})')
         if self.needs_plan and self.plan is None:
             return self._safe(f'{self.mode}: waiting for a plan')
         if self.mode == 'tvlqr':
@@ -114,15 +116,16 @@ class ControlLoop:
         self.window.solve_times.append(r.solve_time)
         self.window.iterations.append(r.iterations)
         if r.success:
+            self.window.costs.append(r.cost)
             self.fallback = (t, r.trajectory)
             pred = (times, r.trajectory.x, r.trajectory.u)
-            return self._clamped(Command(r.u, 'OK', f'solved ({r.status})', r.solve_time, r.iterations, r.cost, pred))
+            return self._clamped(Command(r.u, 'OK', f'solved ({r.status})', r.solve_time, r.iterations, pred))
         if self.fallback is not None:
             start, prev = self.fallback
-            i = int(round((t - start) / self.nmpc.dt))
-            if i < self.nmpc.N:
-                return self._clamped(Command(prev.u[i], 'WARN', f'solver failed ({r.status}); '
-                                             f'using the previous solution, step {i}', r.solve_time, r.iterations))
+            if 0 <= t - start < prev.T:
+                u = prev.sample(t - start)[1][0]
+                return self._clamped(Command(u, 'WARN', f'solver failed ({r.status}); using the previous '
+                                             f'solution, {t - start:.3f} s on', r.solve_time, r.iterations))
         return self._safe(f'solver failed ({r.status}) and no previous solution is left')
 
     def _clamped(self, c: Command) -> Command:

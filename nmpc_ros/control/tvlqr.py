@@ -2,9 +2,9 @@
 
 Linearize x' = f(x, u) along the plan, A(t) = ∂f/∂x, B(t) = ∂f/∂u, integrate the Riccati equation
     -S' = Q + A'S + S A - S B R⁻¹ B' S
-backwards from S(T) = S_f, and apply u = u_ff(t) + K(t)(x_ref(t) - x) with K = R⁻¹ B' S. S_f defaults
-to the infinite-horizon LQR solution at the plan's final state (an equilibrium, e.g. the pole up), so
-the same gain keeps stabilizing after the plan ends.
+backwards from S(T) = S_f, and apply u = u_ff(t) + K(t)(x_ref(t) - x) with K = R⁻¹ B' S. S_f is the
+infinite-horizon LQR solution at the plan's final state (an equilibrium, e.g. the pole up), so the same
+gain keeps stabilizing after the plan ends.
 """
 import numpy as np
 
@@ -15,14 +15,15 @@ from .reference import PlanReference, wrap_near
 class TVLQR:
     """Gains along ``plan`` (a PlanReference) for ``model``; Q (nx,), R (nu,) diagonal weights.
 
-    angles: indices of state components whose error is wrapped to (-π, π]. dt: Riccati step [s].
+    angles: indices of state components whose error is wrapped to (-π, π]. dt: Riccati step [s], made
+    coarser for plans longer than max_steps · dt.
     """
 
-    def __init__(self, model, plan: PlanReference, Q, R, Qf=None, angles=(), dt: float = 1e-3):
+    def __init__(self, model, plan: PlanReference, Q, R, angles=(), dt: float = 1e-3, max_steps: int = 20_000):
         self.plan, self.angles = plan, list(angles)
         self.Q, self.R = np.diag(np.asarray(Q, float)), np.diag(np.asarray(R, float))
         self.Rinv = np.linalg.inv(self.R)
-        n = max(1, int(np.ceil((plan.T - plan.t[0]) / dt)))
+        n = min(max(1, int(np.ceil((plan.T - plan.t[0]) / dt))), max_steps)  # a long plan: coarser steps
         self.t = np.linspace(plan.t[0], plan.T, n + 1)
         # A, B on the grid and at the half steps (index 2i = t_i, 2i + 1 = midpoint), in one call.
         x, u = plan.at(np.linspace(plan.t[0], plan.T, 2 * n + 1))
@@ -30,7 +31,7 @@ class TVLQR:
         A = np.array(A).reshape(model.nx, 2 * n + 1, model.nx).transpose(1, 0, 2)
         B = np.array(B).reshape(model.nx, 2 * n + 1, model.nu).transpose(1, 0, 2)
         BRB = B @ self.Rinv @ B.transpose(0, 2, 1)
-        S = care(A[-1], B[-1], self.Q, self.R) if Qf is None else np.diag(np.asarray(Qf, float))
+        S = care(A[-1], B[-1], self.Q, self.R)
         rhs = lambda j, S: self.Q + A[j].T @ S + S @ A[j] - S @ BRB[j] @ S  # noqa: E731  dS/d(-t)
         self.K = np.empty((n + 1, model.nu, model.nx))
         self.K[n] = self.Rinv @ B[2 * n].T @ S

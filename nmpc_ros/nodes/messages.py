@@ -5,16 +5,19 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 
+def _sec_nanosec(seconds: float) -> dict:
+    ns = int(round(seconds * 1e9))
+    return {'sec': ns // 1_000_000_000, 'nanosec': ns % 1_000_000_000}
+
+
 def time_msg(seconds: float) -> Time:
     """builtin_interfaces/Time from seconds."""
-    ns = int(round(seconds * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return Time(**_sec_nanosec(seconds))
 
 
 def duration_msg(seconds: float) -> Duration:
     """builtin_interfaces/Duration from seconds."""
-    ns = int(round(seconds * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    return Duration(**_sec_nanosec(seconds))
 
 
 def seconds(stamp) -> float:
@@ -38,20 +41,27 @@ def trajectory_msg(joint_names, t, x, u, stamp=None):
 
 
 def trajectory_arrays(msg):
-    """(t (M,), x (M, 2 nq), u (M, nu)) from a JointTrajectory written by ``trajectory_msg``."""
+    """(t (M,), x (M, 2 nq), u (M, nu)) from a JointTrajectory written by ``trajectory_msg``.
+
+    Raises ValueError if a point's positions, velocities or effort do not have the sizes of the others.
+    """
+    nq = len(msg.joint_names)
+    sizes = {(len(p.positions), len(p.velocities), len(p.effort)) for p in msg.points}
+    if len(sizes) > 1 or any(a != nq or b != nq for a, b, _ in sizes):
+        raise ValueError(f'trajectory points need {nq} positions and velocities each and one effort size; '
+                         f'got (positions, velocities, effort) sizes {sorted(sizes)}')
     t = np.array([seconds(p.time_from_start) for p in msg.points])
-    x = np.array([list(p.positions) + list(p.velocities) for p in msg.points])
-    u = np.array([list(p.effort) for p in msg.points])
+    x = np.array([list(p.positions) + list(p.velocities) for p in msg.points]).reshape(len(t), 2 * nq)
+    u = np.array([list(p.effort) for p in msg.points]).reshape(len(t), -1)
     return t, x, u
 
 
-LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN, 'ERROR': DiagnosticStatus.ERROR,
-          'STALE': DiagnosticStatus.STALE}
+LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN, 'ERROR': DiagnosticStatus.ERROR}
 
 
-def diagnostics(name: str, level: str, message: str, values: dict, stamp=None, hardware_id: str = ''):
+def diagnostics(name: str, level: str, message: str, values: dict, stamp=None):
     """diagnostic_msgs/DiagnosticArray with one status; values are shown as key/value strings."""
-    status = DiagnosticStatus(level=LEVELS[level], name=name, message=message, hardware_id=hardware_id,
+    status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,
                               values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()])
     msg = DiagnosticArray(status=[status])
     if stamp is not None:

@@ -21,41 +21,11 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import problems
-from ..config import Param, non_negative, one_of, positive
-from ..control.supervisor import MODES, ControlLoop
-from ..solvers import SOLVERS
-from ..transcription import METHODS
+from ..control import settings
+from ..control.supervisor import ControlLoop
 from . import parameters
 from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
-
-SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti',)) + ' (rti: one SQP step per period)',
-          one_of(*SOLVERS, 'rti')),
-    Param('mode', 'str', 'setpoint', 'setpoint | track | tvlqr | open_loop', one_of(*MODES)),
-    Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
-    Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
-    Param('dt', 'float', 0.05, 'NMPC interval [s]', positive),
-    Param('method', 'str', 'multiple_shooting', 'NMPC transcription', one_of(*METHODS)),
-    Param('state_bound_penalty', 'float', 1e4, 'weight of soft state bounds (0 = hard)', non_negative),
-    Param('setpoint', 'floats', None, 'setpoint mode: target state, state order'),
-    Param('setpoint_control', 'floats', [], 'setpoint mode: control at the target ([] = 0)'),
-    Param('state_timeout', 'float', 0.2, 'a state older than this [s] is stale: safe command', positive),
-    Param('safe_command', 'floats', [], 'command without a fresh state or solution ([] = zeros)'),
-    Param('wrap_angles', 'strs', [], 'state components (names) that are angles: errors wrapped to (-pi, pi]'),
-    Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal)'),
-    Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal)'),
-    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service asked at start-up'),
-    Param('plan_topic', 'str', '/planner_node/trajectory', 'plans to follow (transient-local)'),
-    Param('plan_method', 'str', '', 'method of the start-up plan ("" = the planner\'s)'),
-    Param('plan_knots', 'int', 0, 'knots of the start-up plan (0 = the planner\'s)', non_negative),
-    Param('plan_horizon', 'float', 2.0, 'final time of the start-up plan [s] (0 = free)', non_negative),
-    Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
-    Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
-    Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
-    Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
-          'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
-]
 
 DEPTH_1 = QoSProfile(depth=1)
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -65,9 +35,8 @@ class NMPCNode(Node):
     def __init__(self):
         super().__init__('nmpc_node', allow_undeclared_parameters=True,
                          automatically_declare_parameters_from_overrides=True)
-        p = parameters.load(self, SCHEMA)
+        p = parameters.load(self, settings.SCHEMA)
         self.model = problems.model_of(p)
-        self._check(p)
         self.loop = ControlLoop(self.model, p)
         self.p = p
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
@@ -92,19 +61,6 @@ class NMPCNode(Node):
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
 
-    def _check(self, p):
-        m = self.model
-        for name, n in (('setpoint', m.nx), ('setpoint_control', m.nu), ('safe_command', m.nu)):
-            problems.vector(p, name, n, 0.0)
-        unknown = [j for j in p['wrap_angles'] if j not in m.state_names]
-        if unknown:
-            raise ValueError(f'wrap_angles: no state named {", ".join(unknown)} (states: {", ".join(m.state_names)})')
-        if p['mode'] == 'tvlqr':
-            problems.vector(p, 'tvlqr_Q', m.nx, None)
-            problems.vector(p, 'tvlqr_R', m.nu, None)
-            if not p['tvlqr_Q'] or not p['tvlqr_R']:
-                raise ValueError('tvlqr mode needs tvlqr_Q and tvlqr_R')
-
     # -- inputs ---------------------------------------------------------------------------------------
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -124,7 +80,10 @@ class NMPCNode(Node):
     def on_plan(self, msg: JointTrajectory):
         if list(msg.joint_names) != list(self.model.joint_names):
             return self._reject_plan(f'joints {list(msg.joint_names)}, expected {list(self.model.joint_names)}')
-        plan = trajectory_arrays(msg)
+        try:
+            plan = trajectory_arrays(msg)
+        except ValueError as e:
+            return self._reject_plan(str(e))
         if self.holding():
             self.pending_plan = plan
         else:
@@ -134,7 +93,7 @@ class NMPCNode(Node):
         """Follow ``plan`` (t, x, u) from time ``start`` [s] on, or say why not."""
         try:
             self.loop.set_plan(*plan, start)
-        except (ValueError, IndexError) as e:
+        except ValueError as e:
             return self._reject_plan(str(e))
         self.get_logger().info(f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s '
                                f'from t = {start:.3f} s')
@@ -166,7 +125,7 @@ class NMPCNode(Node):
 
     # -- the loop -------------------------------------------------------------------------------------
     def on_timer(self):
-        if self.loop.needs_plan and self.loop.plan is None:
+        if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None:
             self.request_plan()
         if self.now() - self.last_step_clock > 1.5 * self.loop.period:  # no state has triggered a step
             self.control_step()
@@ -193,7 +152,7 @@ class NMPCNode(Node):
             if cmd.level == 'ERROR' and reasons:
                 cmd.message += f' ({"; ".join(reasons)})'
         self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
-        if cmd.prediction is not None:
+        if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
             t, x, u = cmd.prediction
             self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
         if time.perf_counter() - started > self.loop.period and not holding:

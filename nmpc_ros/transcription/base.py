@@ -33,6 +33,17 @@ class Con:
     s: float
 
 
+def _layout(variables) -> dict:
+    """Where each kind of variable sits in w: 'x'/'u' -> (times s (K,), rows (K, n)); 'T' -> rows."""
+    starts = np.cumsum([0] + [v.lb.size for v in variables])
+    out = {}
+    for kind in ('x', 'u'):
+        blocks = [(v.s, np.arange(starts[i], starts[i + 1])) for i, v in enumerate(variables) if v.kind == kind]
+        out[kind] = (np.array([b[0] for b in blocks]), np.array([b[1] for b in blocks], dtype=int))
+    out['T'] = np.array([starts[i] for i, v in enumerate(variables) if v.kind == 'T'], dtype=int)
+    return out
+
+
 def _shift_index(blocks, N) -> np.ndarray:
     """Row permutation moving every block to the block of the same rank one interval later (s + 1/N);
     blocks with no such successor (the last interval, T) keep their own rows."""
@@ -89,6 +100,7 @@ class Transcription:
         self.lbg = np.concatenate([c.lb for c in self._g]) if self._g else np.zeros(0)
         self.ubg = np.concatenate([c.ub for c in self._g]) if self._g else np.zeros(0)
         self._shift_w, self._shift_g = _shift_index(self._vars, N), _shift_index(self._g, N)
+        self._layout = _layout(self._vars)
         self.equality = [bool(a == b) for a, b in zip(self.lbg, self.ubg)]
         self._extra_names = list(extras)
         self._read = ca.Function('read', [w, p], [self.T, ca.horzcat(*X), ca.horzcat(*U), *extras.values()])
@@ -140,6 +152,10 @@ class Transcription:
     def f(self, x, u):
         return self.ocp.model.f(x, u)
 
+    def slopes(self, x, u) -> np.ndarray:
+        """Numeric x' at each row of x (M, nx), u (M, nu): shape (M, nx)."""
+        return np.array(self.ocp.model.f.map(len(x))(np.asarray(x).T, np.asarray(u).T)).T
+
     def L(self, x, u, k):
         """Running-cost integrand on interval k (with the soft state-bound penalty, if any)."""
         ocp = self.ocp
@@ -172,15 +188,13 @@ class Transcription:
     def initial_guess(self, t, x, u, T) -> np.ndarray:
         """w interpolated linearly from a trajectory guess: times t (M,), states x (M, nx), controls
         u (M, nu), final time T."""
-        t, x, u = np.asarray(t, float), np.atleast_2d(x), np.atleast_2d(u)
-        parts = []
-        for v in self._vars:
-            if v.kind == 'T':
-                parts.append([T])
-            else:
-                data = x if v.kind == 'x' else u
-                parts.append([np.interp(v.s * T, t, data[:, i]) for i in range(data.shape[1])])
-        w = np.concatenate(parts)
+        t = np.asarray(t, float)
+        w = np.empty(self.lbw.size)
+        for kind, data in (('x', np.atleast_2d(x)), ('u', np.atleast_2d(u))):
+            s, rows = self._layout[kind]
+            if len(s):
+                w[rows] = np.stack([np.interp(s * T, t, col) for col in data.T], axis=1)
+        w[self._layout['T']] = T
         return np.clip(w, self.lbw, self.ubw)
 
     def shift(self, traj):

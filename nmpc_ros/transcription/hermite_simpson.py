@@ -39,10 +39,8 @@ class HermiteSimpson(Transcription):
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
-        m = self.ocp.model
         xm, um = traj.raw['Xm'].T, traj.raw['Um'].T
-        f = np.array([m.xdot(x, u) for x, u in zip(traj.x, traj.u)])
-        fm = np.array([m.xdot(x, u) for x, u in zip(xm, um)])
+        f, fm = self.slopes(traj.x, traj.u), self.slopes(xm, um)
         h = (traj.t[k + 1] - traj.t[k])[:, None]
         s = tau[:, None]
         f0, fmid, f1 = f[k], fm[k], f[k + 1]

@@ -28,8 +28,7 @@ class Trapezoidal(Transcription):
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
-        m = self.ocp.model
-        f = np.array([m.xdot(x, u) for x, u in zip(traj.x, traj.u)])
+        f = self.slopes(traj.x, traj.u)
         h = traj.t[k + 1] - traj.t[k]
         tau_x, tau_u = tau[:, None], (tau / h)[:, None]
         x = traj.x[k] + f[k] * tau_x + tau_x ** 2 / (2 * h[:, None]) * (f[k + 1] - f[k])

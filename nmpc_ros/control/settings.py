@@ -1,0 +1,67 @@
+"""The controller's parameters (nmpc_node's section of config/<robot>.yaml): schema, loading, and the
+checks that need the robot model (sizes, names)."""
+import numpy as np
+
+from .. import config, problems
+from ..config import Param, ParameterError, non_negative, one_of, positive
+from ..solvers import SOLVERS
+from ..transcription import METHODS
+
+MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
+
+SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti',)) + ' (rti: one SQP step per period)',
+          one_of(*SOLVERS, 'rti')),
+    Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
+    Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
+    Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
+    Param('dt', 'float', 0.05, 'NMPC interval [s]', positive),
+    Param('method', 'str', 'multiple_shooting', 'NMPC transcription', one_of(*METHODS)),
+    Param('state_bound_penalty', 'float', 1e4, 'weight of soft state bounds (0 = hard)', non_negative),
+    Param('state_limit', 'float', 1e4, 'a state component beyond +-this is implausible: safe command', positive),
+    Param('setpoint', 'floats', None, 'setpoint mode: target state, state order'),
+    Param('setpoint_control', 'floats', [], 'setpoint mode: control at the target ([] = 0)'),
+    Param('state_timeout', 'float', 0.2, 'a state older than this [s] is stale: safe command', positive),
+    Param('safe_command', 'floats', [], 'command without a fresh state or solution ([] = zeros)'),
+    Param('wrap_angles', 'strs', [], 'state components (names) that are angles: a full turn is the same state'),
+    Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal); needed in tvlqr mode'),
+    Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
+    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service asked at start-up'),
+    Param('plan_topic', 'str', '/planner_node/trajectory', 'plans to follow (transient-local)'),
+    Param('plan_method', 'str', '', 'method of the start-up plan ("" = the planner\'s)'),
+    Param('plan_knots', 'int', 0, 'knots of the start-up plan (0 = the planner\'s)', non_negative),
+    Param('plan_horizon', 'float', 2.0, 'final time of the start-up plan [s] (0 = free)', non_negative),
+    Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
+    Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
+    Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
+    Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
+          'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
+]
+
+
+def configured(robot: str, **overrides) -> dict:
+    """The validated nmpc_node parameters of config/<robot>.yaml, with ``overrides`` applied."""
+    values = config.node_values(config.robot_file(robot), 'nmpc_node')
+    values.update(overrides)
+    return config.validate(SCHEMA, values)
+
+
+def resolve(model, p: dict) -> dict:
+    """The parameters that depend on the model, checked and as arrays: setpoint (nx,), setpoint_control,
+    safe_command (nu,), angles (indices), tvlqr_Q (nx,) / tvlqr_R (nu,) or None, and the control limits
+    u_lb, u_ub (nu,) (the MJCF ctrlrange, tightened by control_lower/upper). Raises ParameterError."""
+    unknown = [j for j in p['wrap_angles'] if j not in model.state_names]
+    if unknown:
+        raise ParameterError(f'wrap_angles: no state named {", ".join(unknown)} '
+                             f'(states: {", ".join(model.state_names)})')
+    out = {'setpoint': problems.vector(p, 'setpoint', model.nx, None),
+           'setpoint_control': problems.vector(p, 'setpoint_control', model.nu, 0.0),
+           'angles': [model.state_names.index(j) for j in p['wrap_angles']],
+           'tvlqr_Q': problems.vector(p, 'tvlqr_Q', model.nx, None),
+           'tvlqr_R': problems.vector(p, 'tvlqr_R', model.nu, None)}
+    if p['mode'] == 'tvlqr' and (out['tvlqr_Q'] is None or out['tvlqr_R'] is None):
+        raise ParameterError('tvlqr mode needs tvlqr_Q and tvlqr_R')
+    ocp = problems.build_ocp(model, p, terminal_constraint=False)
+    out['u_lb'], out['u_ub'] = ocp.u_lb, ocp.u_ub
+    out['safe_command'] = np.clip(problems.vector(p, 'safe_command', model.nu, 0.0), ocp.u_lb, ocp.u_ub)
+    return out
