@@ -7,15 +7,13 @@ paced by ``real_time_factor``.
 import threading
 
 from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from nmpc_ros.config import Param, non_negative, positive, resolve
-from nmpc_ros.nodes import parameters
+from nmpc_ros.nodes.configured_node import DEPTH_1, ConfiguredNode
 from nmpc_ros.nodes.messages import time_msg
 from nmpc_ros.nodes.runner import main_for
 
@@ -35,14 +33,10 @@ SCHEMA = [
     Param('push_duration', 'float', 0.2, 'how long a ~/push acts [s]', positive),
 ]
 
-DEPTH_1 = QoSProfile(depth=1)
-
-
-class SimNode(Node):
+class SimNode(ConfiguredNode):
     def __init__(self):
-        super().__init__('sim_node', allow_undeclared_parameters=True,
-                         automatically_declare_parameters_from_overrides=True)
-        p = parameters.load(self, SCHEMA)
+        super().__init__('sim_node', SCHEMA)
+        p = self.p
         self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
                              {b: float(f) for b, f in p['body_mass_scale'].items()})
         self.publish_period = 1.0 / p['publish_rate']

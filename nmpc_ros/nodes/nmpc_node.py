@@ -14,8 +14,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -23,22 +21,16 @@ from trajectory_msgs.msg import JointTrajectory
 from .. import problems
 from ..control import settings
 from ..control.supervisor import ControlLoop
-from . import parameters
+from .configured_node import DEPTH_1, LATCHED, ConfiguredNode
 from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
-DEPTH_1 = QoSProfile(depth=1)
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class NMPCNode(Node):
+class NMPCNode(ConfiguredNode):
     def __init__(self):
-        super().__init__('nmpc_node', allow_undeclared_parameters=True,
-                         automatically_declare_parameters_from_overrides=True)
-        p = parameters.load(self, settings.SCHEMA)
+        super().__init__('nmpc_node', settings.SCHEMA)
+        p = self.p
         self.model = problems.model_of(p)
         self.loop = ControlLoop(self.model, p)
-        self.p = p
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
         self.state_problem = 'no /joint_states received yet'
         self.plan_problem = None

@@ -11,23 +11,17 @@ import traceback
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import planner
-from . import parameters
+from .configured_node import LATCHED, ConfiguredNode
 from .messages import diagnostics, trajectory_msg
 from .runner import main_for
 
-LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-class PlannerNode(Node):
+class PlannerNode(ConfiguredNode):
     def __init__(self):
-        super().__init__('planner_node', allow_undeclared_parameters=True,
-                         automatically_declare_parameters_from_overrides=True)
-        p = parameters.load(self, planner.SCHEMA)
+        super().__init__('planner_node', planner.SCHEMA)
+        p = self.p
         self.planner = planner.Planner(p)
         self.samples = p['trajectory_samples']
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
