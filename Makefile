@@ -10,6 +10,8 @@ DURATION ?= 15
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export AMENT_PREFIX_PATH := $(PREFIX)
+# The CLI and the nodes read the checkout's config/ (edits apply at once, no reinstall).
+export NMPC_ROS_CONFIG := $(abspath config)
 
 .PHONY: setup system-deps run test bench clean
 

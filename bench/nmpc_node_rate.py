@@ -220,7 +220,7 @@ def node_figures(obs: Observer, t0: float, t1: float) -> dict:
     reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate' in r[3]]
     windows = [np.array([float(v) for v in r[3].get('solve_times_ms', '').split()]) for r in reps]
     misses = [int(r[3]['deadline_misses']) for r in reps]
-    return {'windows': len(reps), 'rate': [float(r[3]['rate']) for r in reps], 'misses': sum(misses),
+    return {'windows': len(reps), 'rate': [float(r[3]['rate_hz']) for r in reps], 'misses': sum(misses),
             'solve_ms': np.concatenate(windows) if windows else np.zeros(0),
             'first_solve_ms': windows[0][0] if windows and windows[0].size else math.nan,
             'miss_windows': [(i, m, int(np.sum(w > 20.0))) for i, (m, w) in enumerate(zip(misses, windows)) if m],

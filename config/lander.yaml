@@ -19,7 +19,8 @@ planner_node:
   ros__parameters:
     method: hermite_simpson
     knots: 60
-    horizon: 0.0
+    free_final_time: true      # T is optimized within time_bounds (initial guess: their middle)
+    horizon: 10.0              # used by requests with free_final_time: false
     time_bounds: [2.0, 40.0]
     start: [-5.0, 10.0, 0.0, 1.0, -0.5, 0.0]
     goal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

@@ -28,15 +28,18 @@ def summarize(t, x, tu, u, goal, watch: int, tol: float, angles=()) -> dict:
     return {'samples': int(len(t)), 'duration_s': float(t[-1] - t[0]) if len(t) else 0.0,
             'control_start_s': start, 'settle_time_s': None if settled is None else settled - start,
             'held_s': None if settled is None else float(t[-1] - settled),
-            'final_error': float(abs(err[-1])), 'final_state': xw[-1].tolist(),
+            'final_error': float(abs(err[-1])), 'final_state': xw[-1].tolist(), 'goal': np.asarray(goal).tolist(),
             'final_state_error': np.abs(xw[-1] - goal).tolist(),
+            'final_state_error_norm': float(np.linalg.norm(xw[-1] - goal)),
             'max_abs_u': np.max(np.abs(u), axis=0).tolist() if len(u) else [],
             'any_nan_command': bool(len(u) and not np.all(np.isfinite(u)))}
 
 
-def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None):
-    """PNG of positions, velocities (goal dashed) and commands against time [s]."""
+def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None, angles=()):
+    """PNG of positions, velocities (goal dashed) and commands against time [s]; the ``angles`` (state
+    indices) drawn wrapped to within π of the goal, so that upright is at the goal whichever way round."""
     nq = len(state_names) // 2
+    x = np.array([wrap_near(xi, goal, list(angles)) for xi in x]) if len(x) else x
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
     for ax, cols in ((axes[0], range(nq)), (axes[1], range(nq, 2 * nq))):
         for j in cols:

@@ -20,8 +20,17 @@ class ParameterError(ValueError):
     """One or more parameters are missing, mistyped or out of range; the message lists each."""
 
 
+CONFIG_ENV = 'NMPC_ROS_CONFIG'
+
+
 def config_dir() -> Path:
-    """The ``config/`` folder: the source tree's when running from a checkout, else the installed share."""
+    """The ``config/`` folder: $NMPC_ROS_CONFIG if set (``make`` sets it to the checkout's), else the source
+    tree's when this module runs from a checkout, else the installed share (<prefix>/share/nmpc_ros/config)."""
+    if os.environ.get(CONFIG_ENV):
+        folder = Path(os.environ[CONFIG_ENV])
+        if not folder.is_dir():
+            raise FileNotFoundError(f'{CONFIG_ENV}={folder}: no such folder')
+        return folder
     checkout = Path(__file__).resolve().parents[1]
     if (checkout / 'package.xml').is_file() and (checkout / 'config').is_dir():
         return checkout / 'config'

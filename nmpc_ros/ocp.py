@@ -5,9 +5,9 @@
           x_lb <= x <= x_ub,  u_lb <= u <= u_ub,  lb <= c(x, u) <= ub (path constraints),
           T fixed, or free within T_bounds.
 
-x0, T (when fixed), the goal bounds and the reference r are given at solve time, so one transcribed
-and built solver serves every request of the same structure. r(t) is piecewise constant: r_k on
-interval k, r_N for the terminal cost.
+x0, T (when fixed), the goal bounds, the reference r and the cost weights are given at solve time, so
+one transcribed and built (or compiled) solver serves every request of the same structure, whatever its
+weights. r(t) is piecewise constant: r_k on interval k, r_N for the terminal cost.
 """
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -36,6 +36,7 @@ class OCP:
     terminal_constraint: whether x(T) is bounded (the goal); NMPC problems usually rely on Φ instead.
     state_bound_penalty: 0 keeps the state bounds hard; w > 0 makes them soft, adding
     w·Σ(max(0, x - x_ub)² + max(0, x_lb - x)²) to L (NMPC: a disturbed state never makes it infeasible).
+    weights: the CasADi symbols the costs read their weights from (an NLP parameter, see Weights), or None.
     """
 
     model: Model
@@ -51,6 +52,7 @@ class OCP:
     free_time: bool = False
     T_bounds: tuple = (0.0, np.inf)
     state_bound_penalty: float = 0.0
+    weights: Optional['Weights'] = None
 
     def __post_init__(self):
         m = self.model
@@ -73,13 +75,46 @@ def _vec(v, n, fill) -> np.ndarray:
     return v
 
 
+class Weights:
+    """Named blocks of cost weights that enter the NLP as a parameter, not as constants: changing them
+    needs neither a new transcription nor a compile. ``sizes``: {name: length} in order; ``values``:
+    {name: (length,) numbers}, the defaults every solve uses unless told otherwise."""
+
+    def __init__(self, sizes: dict, values: dict):
+        self.names, self.slices, start = list(sizes), {}, 0
+        for name, n in sizes.items():
+            self.slices[name], start = slice(start, start + n), start + n
+        self.sym = ca.SX.sym('weights', start)
+        self.values = np.zeros(start)
+        self.set(values)
+
+    def __getitem__(self, name) -> ca.SX:
+        return self.sym[self.slices[name]]
+
+    def set(self, values: dict):
+        """Change some blocks ({name: (length,) numbers}); raises ValueError for an unknown block or size."""
+        new = self.values.copy()
+        for name, v in values.items():
+            if name not in self.slices:
+                raise ValueError(f'{name}: not a weight of this problem (weights: {", ".join(self.names)})')
+            v = np.asarray(v, float).reshape(-1)
+            if v.size != self.slices[name].stop - self.slices[name].start:
+                raise ValueError(f'{name}: needs {self.slices[name].stop - self.slices[name].start} values, got {v.size}')
+            new[self.slices[name]] = v
+        self.values = new
+
+    def get(self, name) -> np.ndarray:
+        return self.values[self.slices[name]].copy()
+
+
 def quadratic_cost(Q, R, c=None):
     """L(x, u, r) = (x - x_r)' Q (x - x_r) + (u - u_r)' R (u - u_r) + c' u, with r = [x_r; u_r].
 
-    Q (nx,), R (nu,), c (nu,): diagonal weights and a linear control weight (e.g. fuel = thrust).
+    Q (nx,), R (nu,), c (nu,): diagonal weights and a linear control weight (e.g. fuel = thrust), as
+    numbers or CasADi symbols (then parameters of the NLP, see Weights).
     """
-    Q, R = ca.DM(np.asarray(Q, float)), ca.DM(np.asarray(R, float))
-    c = ca.DM.zeros(R.numel()) if c is None else ca.DM(np.asarray(c, float))
+    Q, R = _weight(Q), _weight(R)
+    c = ca.DM.zeros(R.numel()) if c is None else _weight(c)
     nx = Q.numel()
 
     def L(x, u, r):
@@ -90,12 +125,16 @@ def quadratic_cost(Q, R, c=None):
 
 def quadratic_terminal(Qf):
     """Φ(x, r) = (x - x_r)' Qf (x - x_r), with r = [x_r; u_r] as for ``quadratic_cost``."""
-    Qf = ca.DM(np.asarray(Qf, float))
+    Qf = _weight(Qf)
 
     def phi(x, r):
         e = x - r[:Qf.numel()]
         return ca.dot(Qf * e, e)
     return phi
+
+
+def _weight(w):
+    return w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(np.asarray(w, float))
 
 
 def bound_violation(x, lb, ub):

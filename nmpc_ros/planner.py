@@ -8,7 +8,7 @@ from typing import Optional
 import numpy as np
 
 from . import config, problems, transcription
-from .config import Param, ParameterError, non_negative, one_of
+from .config import Param, ParameterError, non_negative, one_of, positive
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
@@ -17,7 +17,8 @@ SCHEMA = problems.PROBLEM_SCHEMA + [
           one_of(*transcription.METHODS)),
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
-    Param('horizon', 'float', 2.0, 'default final time [s]; 0 = free final time within time_bounds', non_negative),
+    Param('horizon', 'float', 2.0, 'default final time [s] (fixed-time requests)', positive),
+    Param('free_final_time', 'bool', False, 'by default optimize the final time too, within time_bounds'),
     Param('time_bounds', 'floats', [], '[T_min, T_max] [s] allowed for a free final time ([] = fixed time only)'),
     Param('start', 'floats', None, 'default initial state, state order'),
     Param('goal', 'floats', None, 'default final state, state order (.nan = free component)', nan_ok=True),
@@ -71,8 +72,8 @@ class Planner:
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
         if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
             raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
-        if params['horizon'] == 0 and not tb:
-            raise ParameterError('horizon: 0 (free final time) needs time_bounds')
+        if params['free_final_time'] and not tb:
+            raise ParameterError('free_final_time needs time_bounds')
         problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
         self._solvers = {}
 
@@ -97,12 +98,17 @@ class Planner:
             self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p))
         return self._solvers[key]
 
-    def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0) -> Plan:
-        """Solve one request; None (or empty) takes the configured default. horizon 0 = free final time.
+    def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0,
+             free_final_time=None, robot: str = '') -> Plan:
+        """Solve one request; None, 0 or empty takes the configured default. free_final_time None: the
+        configured choice when no horizon is given, a fixed time when one is. robot '': any, else it must be
+        the robot planned for.
 
         Raises PlanRequestError for a malformed request; a solver failure is a Plan with success False.
         """
         p = self.p
+        if robot and robot != p['robot']:
+            raise PlanRequestError(f'robot: this planner plans for {p["robot"]}, not {robot}')
         start = self.start if start is None or len(start) == 0 else self._state('start', start, False, PlanRequestError)
         goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         method = method or p['method']
@@ -111,13 +117,14 @@ class Planner:
         knots = knots or p['knots']
         if not MIN_KNOTS <= knots <= p['max_knots']:
             raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
-        horizon = p['horizon'] if horizon is None else float(horizon)
+        configured_time = horizon is None or horizon == 0
+        horizon = p['horizon'] if configured_time else float(horizon)
         if not np.isfinite(horizon) or horizon < 0:
-            raise PlanRequestError(f'horizon: must be > 0 s, or 0 for a free final time; got {horizon}')
-        free = horizon == 0
+            raise PlanRequestError(f'horizon: must be > 0 s (0 = the configured {p["horizon"]} s); got {horizon}')
+        free = p['free_final_time'] and configured_time if free_final_time is None else bool(free_final_time)
         if free and not p['time_bounds']:
-            raise PlanRequestError(f'horizon: 0 asks for a free final time, but {p["robot"]} has no time_bounds '
-                                   f'configured; give a horizon > 0 s (default {p["horizon"]} s)')
+            raise PlanRequestError(f'free_final_time: {p["robot"]} has no time_bounds configured; give a fixed '
+                                   f'horizon instead (default {p["horizon"]} s)')
         if not 0 <= dense_samples <= MAX_DENSE:
             raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
         try:

@@ -4,7 +4,7 @@ import numpy as np
 from . import models
 from .config import Param, ParameterError, one_of, positive, resolve, unflatten
 from .integrators import INTEGRATORS
-from .ocp import OCP, quadratic_cost, quadratic_terminal
+from .ocp import OCP, Weights, quadratic_cost, quadratic_terminal
 from .solvers import SOLVERS
 
 MODEL_SCHEMA = [
@@ -47,14 +47,20 @@ def model_of(p: dict) -> models.Model:
 
 def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False, T_bounds=(0.0, np.inf),
               state_bound_penalty: float = 0.0) -> OCP:
-    """The OCP the parameters describe; its reference is r = [x_ref; u_ref] (nx + nu)."""
+    """The OCP the parameters describe; its reference is r = [x_ref; u_ref] (nx + nu), its weights the
+    NLP parameters Q, R, fuel (and Qf when a terminal cost is configured), see ocp.Weights."""
     nx, nu = model.nx, model.nu
     Q, R, fuel = vector(p, 'Q', nx, 0.0), vector(p, 'R', nu, 0.0), vector(p, 'fuel', nu, 0.0)
     Qf = vector(p, 'Qf', nx, None)
     for name, w in (('Q', Q), ('R', R), ('fuel', fuel), ('Qf', Qf)):
         if w is not None and np.any(w < 0):
             raise ParameterError(f'{name}: weights must be >= 0')
-    return OCP(model, quadratic_cost(Q, R, fuel), None if Qf is None else quadratic_terminal(Qf), nr=nx + nu,
+    sizes, values = {'Q': nx, 'R': nu, 'fuel': nu}, {'Q': Q, 'R': R, 'fuel': fuel}
+    if Qf is not None:
+        sizes['Qf'], values['Qf'] = nx, Qf
+    w = Weights(sizes, values)
+    return OCP(model, quadratic_cost(w['Q'], w['R'], w['fuel']), None if Qf is None else quadratic_terminal(w['Qf']),
+               nr=nx + nu, weights=w,
                x_lb=vector(p, 'state_lower', nx, -np.inf), x_ub=vector(p, 'state_upper', nx, np.inf),
                u_lb=vector(p, 'control_lower', nu, -np.inf), u_ub=vector(p, 'control_upper', nu, np.inf),
                terminal_constraint=terminal_constraint, free_time=free_time, T_bounds=tuple(T_bounds),

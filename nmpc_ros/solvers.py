@@ -10,9 +10,14 @@ embedded, keyed by the NLP, the options and the CasADi version, under $NMPC_ROS_
 ~/.cache/nmpc_ros), and loaded in a fraction of a second next time.
 """
 import copy
+import fcntl
 import hashlib
 import json
 import os
+import shutil
+import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -63,25 +68,49 @@ def cache_dir() -> Path:
 def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
     """The jit-compiled nlpsol for ``nlp`` and ``opts``: from the cache, or compiled now and cached.
 
-    The compiled library lives beside the cache entry (CasADi unpacks it there again on loading).
+    A compile is announced on stderr with its progress, holds a lock on the entry (a second process
+    building the same entry waits, then loads it) and is atomic: the generated source goes to a private
+    build folder removed afterwards, objects to the entry's library folder (emptied first: a killed
+    compile leaves nothing that is used), and the entry appears by a rename only when complete. Loading
+    unpacks the compiled library into that folder.
     """
     signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
     key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
     path = cache_dir() / f'{name}_{key[:20]}.casadi'
-    if not path.is_file():
-        work = path.with_suffix('.lib')
-        work.mkdir(parents=True, exist_ok=True)
-        cwd = os.getcwd()
-        os.chdir(work)  # CasADi writes the generated C source to the working directory
-        try:
-            function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
-                                                                 'jit_options': {'directory': f'{work}{os.sep}'}}))
-            partial = path.with_name(f'{path.name}.{os.getpid()}.partial')
-            function.save(str(partial))
-            os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
-        finally:
-            os.chdir(cwd)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_suffix('.lock'), 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
+        if not path.is_file():
+            _compile(name, solver, nlp, opts, path)
     return ca.Function.load(str(path))
+
+
+def _compile(name, solver, nlp, opts, path: Path):
+    lib = path.with_suffix('.lib')
+    shutil.rmtree(lib, ignore_errors=True)
+    lib.mkdir()
+    build = Path(tempfile.mkdtemp(prefix=f'{path.stem}.build-', dir=path.parent))
+    started, done = time.monotonic(), threading.Event()
+
+    def progress():
+        while not done.wait(5.0):
+            print(f'[nmpc_ros] still compiling {name}: {time.monotonic() - started:.0f} s', file=sys.stderr, flush=True)
+    print(f'[nmpc_ros] compiling {name} with {solver} (a new problem: about 30 s, once; cached as {path})',
+          file=sys.stderr, flush=True)
+    threading.Thread(target=progress, daemon=True).start()
+    cwd = os.getcwd()
+    os.chdir(build)  # CasADi writes the generated C source to the working directory
+    try:
+        function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
+                                                             'jit_options': {'directory': f'{lib}{os.sep}'}}))
+        partial = build / path.name
+        function.save(str(partial))
+        os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
+    finally:
+        done.set()
+        os.chdir(cwd)
+        shutil.rmtree(build, ignore_errors=True)
+    print(f'[nmpc_ros] compiled {name} in {time.monotonic() - started:.1f} s', file=sys.stderr, flush=True)
 
 
 class OCPSolver:
@@ -91,17 +120,19 @@ class OCPSolver:
         self.transcription = transcription
         self.solver = build(transcription, solver, options)
 
-    def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None) -> Trajectory:
+    def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
+              weights=None) -> Trajectory:
         """Solve from initial state x0 (nx,).
 
         T: horizon [s] when fixed (ignored when free). goal_lb/goal_ub (nx,): bounds on x(T) when the OCP
         has a terminal constraint (+-inf frees a component). reference: (nr,) or (N+1, nr).
         guess: (t, x, u, T) to interpolate the initial point from; warm: a previous Trajectory whose
         primal and dual solution start this one (same transcription), taking precedence over guess.
+        weights: the cost weights (None: the OCP's current ones, see ocp.Weights).
         """
         tr = self.transcription
         ocp = tr.ocp
-        p = tr.parameters(x0, T, np.zeros(ocp.nr) if reference is None else reference)
+        p = tr.parameters(x0, T, np.zeros(ocp.nr) if reference is None else reference, weights)
         lbg, ubg = tr.lbg.copy(), tr.ubg.copy()
         if ocp.terminal_constraint:
             lbg[tr.terminal_rows] = -np.inf if goal_lb is None else goal_lb
@@ -116,10 +147,13 @@ class OCPSolver:
         elapsed = time.perf_counter() - start
         stats = self.solver.stats()
         w = np.array(sol['x']).ravel()
+        g = np.array(sol['g']).ravel()
+        violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         v = tr.read(w, p)
         t = np.linspace(0.0, v['T'], tr.N + 1)
         return Trajectory(t=t, x=v['X'], u=v['U'], cost=float(sol['f']), success=bool(stats.get('success')),
                           status=str(stats.get('return_status', '')), iterations=int(stats.get('iter_count', 0)),
                           solve_time=elapsed, transcription=tr,
                           raw={k: val for k, val in v.items() if k not in ('T', 'X', 'U')},
-                          w=w, lam_x=np.array(sol['lam_x']).ravel(), lam_g=np.array(sol['lam_g']).ravel())
+                          w=w, lam_x=np.array(sol['lam_x']).ravel(), lam_g=np.array(sol['lam_g']).ravel(),
+                          violation=violation)

@@ -11,7 +11,8 @@ class Trajectory:
     ``sample(t)`` evaluates the continuous trajectory the way the transcription that produced it
     represents it (integrator, quadratic or cubic spline, Lagrange polynomials). ``raw`` holds that
     transcription's extra values (midpoints, collocation points) and ``w``/``lam_x``/``lam_g`` the NLP
-    primal and dual solution (for warm starts).
+    primal and dual solution (for warm starts). ``violation``: the largest constraint violation of the
+    returned point (dynamics defects included; 0 for a feasible one).
     """
 
     t: np.ndarray
@@ -27,6 +28,7 @@ class Trajectory:
     w: np.ndarray = None
     lam_x: np.ndarray = None
     lam_g: np.ndarray = None
+    violation: float = 0.0
 
     @property
     def T(self) -> float:

@@ -16,6 +16,7 @@ from nmpc_ros.config import Param, non_negative, positive, resolve
 from nmpc_ros.nodes.configured_node import DEPTH_1, ConfiguredNode
 from nmpc_ros.nodes.messages import time_msg
 from nmpc_ros.nodes.runner import main_for
+from nmpc_ros.throttle import Throttle
 
 from .sim import CommandError, Pacer, Simulator
 
@@ -46,6 +47,7 @@ class SimNode(ConfiguredNode):
         self.lock = threading.Lock()
         self.pacer = Pacer(p['real_time_factor'])
         self.next_publish = 0.0
+        self.warnings = Throttle(1.0)  # at most one warning a second per kind of bad input
 
         self.state_pub = self.create_publisher(JointState, '/joint_states', DEPTH_1)
         self.clock_pub = self.create_publisher(Clock, '/clock', DEPTH_1)
@@ -82,7 +84,7 @@ class SimNode(ConfiguredNode):
             with self.lock:
                 self.sim.set_command(msg.data)
         except CommandError as e:
-            self.get_logger().warn(f'rejected command: {e}', throttle_duration_sec=1.0)
+            self.warn(f'command {e.kind}', f'rejected command: {e}')
 
     def on_push(self, msg: WrenchStamped):
         f, tq = msg.wrench.force, msg.wrench.torque
@@ -92,7 +94,11 @@ class SimNode(ConfiguredNode):
                 self.sim.push(body, [f.x, f.y, f.z], [tq.x, tq.y, tq.z], self.push_duration)
             self.get_logger().info(f'push on {body}: force [{f.x}, {f.y}, {f.z}] N for {self.push_duration} s')
         except ValueError as e:
-            self.get_logger().warn(f'rejected push: {e}', throttle_duration_sec=1.0)
+            self.warn('push', f'rejected push: {e}')
+
+    def warn(self, kind: str, message: str):
+        if self.warnings.ready(kind):
+            self.get_logger().warn(message)
 
     def on_reset(self, request, response):
         with self.lock:

@@ -3,6 +3,17 @@ import numpy as np
 from PIL import Image
 
 
+def check():
+    """Raise ValueError, with the fix, if MuJoCo cannot render off-screen in this process."""
+    import mujoco
+    try:
+        with mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), height=8, width=8):
+            pass
+    except Exception as e:  # mujoco.FatalError, or an OpenGL library that fails to load
+        raise ValueError(f'off-screen rendering does not work here ({e}); it needs MUJOCO_GL=egl (or osmesa) '
+                         'and the EGL libraries: apt-get install -y libegl1 libgl1-mesa-dri') from None
+
+
 def render_gif(mjcf_path, t, qpos, path, fps: float = 20.0, camera: str = 'side', size=(480, 360)):
     """Write an animated GIF of joint positions qpos (M, nq) at times t (M,) [s], resampled to ``fps``."""
     import mujoco

@@ -7,7 +7,12 @@ import numpy as np
 
 
 class CommandError(ValueError):
-    """A command that cannot be applied (wrong length, NaN or inf); the message says which."""
+    """A command that cannot be applied (wrong length, NaN or inf); the message says which and ``kind``
+    names the problem ('size' or 'non-finite')."""
+
+    def __init__(self, message: str, kind: str):
+        super().__init__(message)
+        self.kind = kind
 
 
 @dataclass
@@ -94,10 +99,10 @@ class Simulator:
         u = np.asarray(values, dtype=float).reshape(-1)
         if u.size != self.model.nu:
             raise CommandError(f'command has {u.size} values, the model has {self.model.nu} actuators '
-                               f'({", ".join(self.actuator_names)})')
+                               f'({", ".join(self.actuator_names)})', 'size')
         bad = [self.actuator_names[i] for i in np.flatnonzero(~np.isfinite(u))]
         if bad:
-            raise CommandError(f'command is not finite for {", ".join(bad)}: {u.tolist()}')
+            raise CommandError(f'command is not finite for {", ".join(bad)}: {u.tolist()}', 'non-finite')
         u = np.clip(u, self.ctrl_min, self.ctrl_max)
         self.data.ctrl[:] = u
         self._command_time = self.time

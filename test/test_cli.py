@@ -86,12 +86,28 @@ def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
 
 
 def test_launch_fails_when_a_node_dies(spawn, tmp_path):
-    bad = tmp_path / 'bad.yaml'
-    bad.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': {'publish_rate': -1.0}}}))
-    p = spawn(cli('launch', '--robot', 'cartpole', '--params', bad, '--duration', 60), cwd=tmp_path)
+    """A node that refuses to start (here: initial positions that do not fit the model, which only the
+    simulator can tell) ends the launch with its reason and the exit code, at once."""
+    p = spawn(cli('launch', '--robot', 'cartpole', '--set', 'sim_node.initial_qpos=[0.0, 0.0, 1.0]',
+                  '--duration', 60), cwd=tmp_path)
     assert p.wait(timeout=45.0) != 0, p.output
-    assert '[sim_node] [FATAL] invalid parameters: publish_rate: must be > 0' in p.output
-    assert 'sim_node died with exit code 2' in p.output
+    assert '[sim_node] [FATAL]' in p.output and 'initial_qpos' in p.output, p.output
+    assert 'sim_node exited with code 2 before publishing /joint_states' in p.output, p.output
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--set', 'sim_node.publish_rate=abc'], "sim_node: invalid parameters: publish_rate: must be a number, got 'abc'"),
+    (['--set', 'nmpc_node.rate=-1'], 'nmpc_node: invalid parameters: rate: must be > 0'),
+    (['--set', 'simnode.publish_rate=50'], 'no node named simnode'),
+    (['--params', '/nonexistent.yaml'], '--params: no such file /nonexistent.yaml'),
+    (['--duration', '-1'], '--duration must be >= 0'),
+    (['--set', 'nmpc_ros_launch.watch=elbow'], "watch: no state named 'elbow'"),
+])
+def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words):
+    """Issue 7.9: every launch input is checked first: a message, exit code 2, no node started."""
+    r = run(cli('launch', '--robot', 'cartpole', *args), cwd=tmp_path, timeout=60.0)
+    assert r.returncode == 2 and words in r.stderr, r.stderr
+    assert '[sim_node]' not in r.stdout and 'Traceback' not in r.stderr
 
 
 def test_launch_unknown_robot_says_which_exist(tmp_path):

@@ -20,8 +20,9 @@ def nmpc_params(**overrides) -> dict:
     return settings.configured('cartpole', **overrides)
 
 
-def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None):
-    """Run ``loop`` at its rate on the MuJoCo cart-pole; returns (t, x, u) per control step."""
+def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None, allow_errors=False):
+    """Run ``loop`` at its rate on the MuJoCo cart-pole; returns (t, x, u) per control step. Every step
+    must be OK or WARN unless ``allow_errors``."""
     sim = Simulator(CARTPOLE_XML, command_timeout=1.0, body_mass_scale={'pole': pole_mass_scale})
     if plan_from is not None:
         loop.set_plan(*plan_from, start=0.0)
@@ -33,7 +34,7 @@ def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None):
         if push and abs(s.t - push[0]) < loop.period / 2:
             sim.push('cart', [push[1], 0, 0], duration=0.1)
         cmd = loop.step(s.t, x, 0.0, s.t)
-        assert cmd.level != 'ERROR', cmd.message
+        assert allow_errors or cmd.level != 'ERROR', cmd.message
         sim.set_command(cmd.u)
         sim.step(steps)
         log.append((s.t, x, cmd.u))
@@ -109,9 +110,12 @@ def safe_loop(**overrides):
     return ControlLoop(problems.model_of(p), p)
 
 
-def test_without_a_state_the_command_is_safe():
-    cmd = safe_loop().step(0.0, None, 0.0, 0.0)
-    assert cmd.level == 'ERROR' and 'no valid state' in cmd.message and np.all(cmd.u == 0)
+def test_without_a_state_the_command_is_safe_and_an_error_after_the_start_up_grace():
+    loop = safe_loop(startup_grace=2.0)
+    cmd = loop.step(0.0, None, 0.0, 0.0)
+    assert cmd.level == 'WAIT' and 'no valid state' in cmd.message and np.all(cmd.u == 0)
+    late = loop.step(2.5, None, 0.0, 2.5)
+    assert late.level == 'ERROR' and 'no valid state' in late.message and np.all(late.u == 0)
 
 
 def test_a_stale_state_gives_the_safe_command():
@@ -120,22 +124,70 @@ def test_a_stale_state_gives_the_safe_command():
 
 
 def test_plan_modes_wait_for_a_plan():
-    cmd = safe_loop(mode='track').step(0.0, np.zeros(4), 0.0, 0.0)
+    loop = safe_loop(mode='track', startup_grace=1.0)
+    assert loop.step(0.0, np.zeros(4), 0.0, 0.0).level == 'WAIT'
+    cmd = loop.step(1.5, np.zeros(4), 0.0, 1.5)
     assert cmd.level == 'ERROR' and 'waiting for a plan' in cmd.message
 
 
-def test_a_failed_solve_falls_back_to_the_previous_solution_then_to_safe():
+def test_a_failed_solve_falls_back_to_the_previous_solution_then_to_safe_and_restarts_cold():
     loop = safe_loop()
     good = loop.step(0.0, np.zeros(4), 0.0, 0.0)
     assert good.level == 'OK'
+    solver = loop.nmpc.solver
     # From now on the solver may take a single iteration: from a far-off state it cannot converge.
-    loop.nmpc.solver = OCPSolver(loop.nmpc.solver.transcription, 'fatrop', {'fatrop': {'max_iter': 1}})
+    loop.nmpc.solver = OCPSolver(solver.transcription, 'fatrop', {'fatrop': {'max_iter': 1}})
     far = np.array([1.5, 2.0, 3.0, -5.0])
     first = loop.step(0.05, far, 0.0, 0.05)
     assert first.level == 'WARN' and 'previous solution' in first.message
     assert first.u == pytest.approx(np.clip(good.prediction[2][1], -20, 20))
     late = loop.step(0.05 * 45, far, 0.0, 0.05 * 45)
     assert late.level == 'ERROR' and 'no previous solution' in late.message and np.all(late.u == 0)
+    assert loop.nmpc.previous is None  # the next step starts cold from the state it measures
+    loop.nmpc.solver = solver  # a solver that converges again: the very next step commands again
+    again = loop.step(0.05 * 46, np.array([0.2, 0.3, 0.0, 0.0]), 0.0, 0.05 * 46)
+    assert again.level == 'OK' and np.any(again.u != 0)
+
+
+def test_a_40_newton_push_never_makes_the_controller_give_up():
+    """Issue 7.3: after a 40 N push the controller keeps commanding (cold restarts after failed solves)
+    and swings the pole back up, the cart staying near the track (no end stops are relied on)."""
+    p = nmpc_params()
+    loop = ControlLoop(problems.model_of(p), p)
+    t, x, u = closed_loop(loop, 16.0, push=(8.0, 40.0), allow_errors=True)
+    assert upright_after(t, x) is not None and upright_after(t, x) < 14.0
+    assert np.max(np.abs(x[:, 0])) < 3.0 and abs(x[-1, 0]) < 0.05
+    assert np.all(np.abs(u) <= 20.0) and np.all(np.isfinite(u))
+
+
+def test_after_the_plan_ends_tvlqr_and_replay_hold_the_goal(plan):
+    """Issue 7.2: the plan ends with u != 0 (where its optimizer left it); after its end TVLQR is the
+    goal's LQR around the equilibrium control (0 for the upright cart-pole) and replay holds that control."""
+    t, x, u = plan
+    assert abs(u[-1, 0]) > 0.5
+    loop = safe_loop(mode='tvlqr')
+    tt, xx, uu = closed_loop(loop, 8.0, plan_from=plan)
+    assert np.linalg.norm(xx[-1] - [1.0, np.pi, 0.0, 0.0]) < 0.01, xx[-1]
+    replay = safe_loop(mode='open_loop')
+    replay.set_plan(t, x, u, start=0.0)
+    assert replay.step(t[-1] + 1.0, x[-1], 0.0, t[-1] + 1.0).u == pytest.approx([0.0], abs=1e-9)
+
+
+def test_weights_change_without_rebuilding_the_solver():
+    loop = safe_loop()
+    solver = loop.nmpc.solver.solver
+    x = np.array([0.3, np.pi - 0.2, 0.0, 0.0])
+    base = loop.step(0.0, x, 0.0, 0.0).u
+    loop.set_weights('R', [10.0])  # a hundred times dearer control: a gentler command
+    loop.nmpc.reset()
+    gentle = loop.step(0.02, x, 0.0, 0.02).u
+    assert loop.nmpc.solver.solver is solver and abs(gentle[0]) < 0.5 * abs(base[0])
+    with pytest.raises(ValueError, match='>= 0'):
+        loop.set_weights('Q', [-1.0, 0, 0, 0])
+    with pytest.raises(ValueError, match='needs 4 values'):
+        loop.set_weights('Q', [1.0])
+    with pytest.raises(ValueError, match='setpoint mode only'):
+        safe_loop(mode='tvlqr').set_setpoint([0, np.pi, 0, 0])
 
 
 def test_commands_are_clamped_and_never_nan(plan):

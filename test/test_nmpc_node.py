@@ -1,6 +1,8 @@
 """nmpc_node as a real process: the main job's three modes end to end (sim, planner, controller over
 DDS, through ``nmpc-ros launch``), and the faults the controller must survive."""
 import json
+import os
+import sys
 
 import numpy as np
 import pytest
@@ -19,15 +21,20 @@ COMMANDS = '/effort_controller/commands'
 @pytest.mark.parametrize('mode', ['setpoint', 'track', 'tvlqr'])
 def test_closed_loop_swings_up_and_balances(ros, tmp_path, mode, record_property):
     """From hanging rest: |theta - pi| < 0.05 within 5 s of the first command and for >= 3 s after, with
-    every command on the topic finite and within |u| <= 20 N."""
+    every command on the topic finite and within |u| <= 20 N; the whole final state at the goal (after
+    the plan's end too: issue 7.2), and a normal start-up says nothing at ERROR level (7.10). The video
+    is rendered without MUJOCO_GL set: the launcher picks EGL when there is no display (7.8)."""
     summary, video = tmp_path / 'summary.json', tmp_path / 'run.gif'
     extra = ['--video', video] if mode == 'tvlqr' else []  # the rendering flag, once
+    env = {k: v for k, v in os.environ.items() if k != 'MUJOCO_GL'}
     with ros.record(Float64MultiArray, COMMANDS) as commands:
         launch = Process(cli('launch', '--robot', 'cartpole', '--mode', mode, '--duration', 12, '--out', tmp_path,
-                             '--summary', summary, '--set', 'nmpc_node.min_subscribers=3', *extra))
-        ros.spin_until(lambda: launch.proc.poll() is not None, 120.0)
+                             '--summary', summary, '--set', 'nmpc_node.min_subscribers=3', *extra), env=env)
+        ros.spin_until(lambda: launch.proc.poll() is not None, 180.0)
     assert launch.wait(5.0) == 0, launch.output
+    assert '[ERROR]' not in launch.output and '[WARN]' not in launch.output, launch.output
     s = json.loads(summary.read_text())
+    assert s['final_state_error_norm'] < 0.05, s
     u = np.array([m.data for _, m in commands])
     record_property('figure', f'{mode}: settled {s["settle_time_s"]} s after the first command, held '
                               f'{s["held_s"]} s, max |u| {np.abs(u).max():.2f} N, solve median '
@@ -95,7 +102,7 @@ def test_bad_states_are_rejected(ros, controller, bad, words):
 
 
 def test_track_mode_without_a_planner_holds_safe_and_says_why(ros, controller):
-    controller(mode='track')
+    controller(mode='track', startup_grace=0.0)
     cmds, diags = drive(ros, good(300), 3.0)
     assert errors(diags, 'planner service /planner_node/plan_trajectory is not available'), \
         [s.message for s in diags]
@@ -114,8 +121,7 @@ def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller
     bad = JointTrajectory(joint_names=['slider', 'hinge'], points=[
         JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0, 0.0], effort=[0.0]),
         JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0], effort=[0.0])])
-    pub = ros.node.create_publisher(JointTrajectory, '/planner_node/trajectory',
-                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    pub = ros.node.create_publisher(JointTrajectory, '/nmpc_node/plan', 10)
     try:
         assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
         with ros.record(DiagnosticArray, '/diagnostics') as got:
@@ -133,3 +139,94 @@ def test_launch_refuses_bad_overrides_before_starting_anything(tmp_path):
             cwd=tmp_path, timeout=60.0)
     assert r.returncode == 2 and 'wrap_angles: no state named elbow' in r.stderr
     assert '[sim_node]' not in r.stdout
+
+
+def upright_near(msg, x_goal, tol=0.05):
+    x = dict(zip(msg.name, msg.position))
+    v = dict(zip(msg.name, msg.velocity))
+    return (abs(x['slider'] - x_goal) < tol and abs((x['hinge'] - np.pi + np.pi) % (2 * np.pi) - np.pi) < tol
+            and abs(v['slider']) < 0.1 and abs(v['hinge']) < 0.1)
+
+
+def test_a_planner_query_never_moves_the_robot(ros, tmp_path):
+    """Issue 7.1: while track mode balances the cart at its goal, asking the planner for a plan is only
+    a question (the cart stays put), and a plan handed to the controller that starts elsewhere is refused
+    with the reason."""
+    summary = tmp_path / 'summary.json'
+    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'track', '--duration', 16, '--out', tmp_path,
+                         '--summary', summary))
+    try:
+        ros.messages(JointState, '/joint_states', 1, timeout=180.0, where=lambda m: upright_near(m, 1.0))
+        with ros.record(Float64MultiArray, COMMANDS) as commands, \
+                ros.record(DiagnosticArray, '/diagnostics') as diags:
+            asked = run(cli('plan', '--robot', 'cartpole', '--service'), timeout=60.0)
+            handed = run(cli('plan', '--robot', 'cartpole', '--service', '--execute'), timeout=60.0)
+            ros.spin_for(3.0)
+        assert asked.returncode == 0 and 'hermite_simpson' in asked.stdout, asked.stderr
+        assert handed.returncode == 0 and 'handed to /nmpc_node/plan' in handed.stdout, handed.stderr
+        u = np.array([m.data for _, m in commands])
+        assert len(u) > 100 and np.max(np.abs(u)) < 2.0, np.max(np.abs(u))
+        messages = [s.message for _, d in diags for s in d.status]
+        assert any('rejected plan: it starts' in m and 'from the current state' in m for m in messages), messages
+        assert ros.messages(JointState, '/joint_states', 1, timeout=5.0, where=lambda m: upright_near(m, 1.0))
+    finally:
+        assert launch.wait(60.0) == 0, launch.output
+    s = json.loads(summary.read_text())
+    assert s['final_state_error_norm'] < 0.05, s
+
+
+def set_parameter(ros, name, value):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    res = ros.call(SetParameters, '/nmpc_node/set_parameters',
+                   SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+    return res.results[0]
+
+
+def horizon_end(ros, states):
+    """The slider position at the end of the controller's next predicted horizon, while ``states`` play."""
+    pub = ros.publisher(JointState, '/joint_states')
+    it = iter(states)
+    with ros.record(JointTrajectory, '/nmpc_node/predicted_trajectory') as got:
+        ros.spin_until(lambda: len(got) > 20, 10.0, every=lambda: pub.publish(next(it)), period=0.01)
+    return got[-1][1].points[-1].positions[0]
+
+
+def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller):
+    """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused."""
+    controller()
+    upright = [joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0]) for _ in range(2000)]
+    assert abs(horizon_end(ros, upright)) < 0.05
+    assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful
+    assert horizon_end(ros, upright) == pytest.approx(0.5, abs=0.1)
+    assert set_parameter(ros, 'R', [0.5]).successful
+    refused = set_parameter(ros, 'rate', 10.0)
+    assert not refused.successful and 'rate is read-only' in refused.reason and 'setpoint' in refused.reason
+    wrong = set_parameter(ros, 'Q', [1.0])
+    assert not wrong.successful and 'needs 4 values' in wrong.reason
+    setpoint = JointState(name=['hinge', 'slider'], position=[np.pi, -0.4], velocity=[0.0, 0.0])
+    ros.publisher(JointState, '/nmpc_node/setpoint').publish(setpoint)
+    assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
+
+
+def test_setpoint_swing_up_holds_under_cpu_load(ros, spawn, tmp_path, record_property):
+    """Issue 7.4: with one of the two cores kept busy, the setpoint swing-up still settles within 5 s,
+    keeps the cart within its bound |x| <= 2 m, swings the same way as without load (up through +pi:
+    the cold start's guess decides it, not timing), and starts without a stale-state error."""
+    burner = spawn([sys.executable, '-c', 'while True: pass'])
+    summary = tmp_path / 'summary.json'
+    with ros.record(JointState, '/joint_states') as states:
+        launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'setpoint', '--duration', 10,
+                             '--out', tmp_path, '--summary', summary))
+        ros.spin_until(lambda: launch.proc.poll() is not None, 180.0)
+    burner.stop()
+    assert launch.wait(5.0) == 0, launch.output
+    s = json.loads(summary.read_text())
+    x = np.array([dict(zip(m.name, m.position))['slider'] for _, m in states])
+    hinge = np.array([dict(zip(m.name, m.position))['hinge'] for _, m in states])
+    record_property('figure', f'setpoint under CPU load: settled {s["settle_time_s"]} s, max |x| '
+                              f'{np.abs(x).max():.3f} m, deadline misses {s["deadline_misses"]}, final hinge '
+                              f'{hinge[-1]:.3f} rad')
+    assert s['settle_time_s'] is not None and s['settle_time_s'] < 5.0 and s['held_s'] >= 3.0, s
+    assert np.abs(x).max() <= 2.05 and hinge[-1] == pytest.approx(np.pi, abs=0.05)
+    assert '[ERROR]' not in launch.output, launch.output

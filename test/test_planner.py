@@ -29,7 +29,7 @@ def test_every_method_swings_the_cartpole_up(cartpole_planner, method):
 def test_shipped_problems_reach_their_goal_within_bounds(robot):
     pl = planner_for(robot)
     plan = pl.plan()
-    tr, ocp = plan.trajectory, pl.solver_for(pl.p['method'], pl.p['knots'], pl.p['horizon'] == 0).transcription.ocp
+    tr, ocp = plan.trajectory, pl.solver_for(pl.p['method'], pl.p['knots'], pl.p['free_final_time']).transcription.ocp
     assert plan.success, plan.message
     assert np.allclose(tr.x[-1], pl.goal, atol=1e-5)
     assert np.all(tr.u >= ocp.u_lb - 1e-6) and np.all(tr.u <= ocp.u_ub + 1e-6)
@@ -38,9 +38,16 @@ def test_shipped_problems_reach_their_goal_within_bounds(robot):
 
 def test_lander_free_final_time_is_within_its_bounds():
     pl = planner_for('lander')
-    plan = pl.plan(horizon=0.0)
+    plan = pl.plan()  # the config asks for a free final time; horizon 0 = the configured choice
     lo, hi = pl.p['time_bounds']
     assert plan.success and lo < plan.trajectory.T < hi
+    assert pl.plan(horizon=0.0).trajectory.T == pytest.approx(plan.trajectory.T, rel=1e-9)
+
+
+def test_an_empty_request_plans_the_configured_problem(cartpole_planner):
+    plan = cartpole_planner.plan(horizon=0.0, knots=0, method='', start=[], goal=[])
+    assert plan.success and plan.trajectory.T == pytest.approx(2.0) and len(plan.trajectory.t) == 51
+    assert cartpole_planner.plan(robot='cartpole', knots=10).success
 
 
 def test_quadrotor_flips():
@@ -81,7 +88,8 @@ def test_dense_samples_follow_the_method_interpolation(cartpole_planner):
     (dict(goal=[1, np.inf, 0, 0]), 'goal: must be finite or NaN'),
     (dict(horizon=-1.0), 'horizon: must be > 0'),
     (dict(horizon=float('nan')), 'horizon: must be > 0'),
-    (dict(horizon=0.0), 'no time_bounds'),
+    (dict(free_final_time=True), 'cartpole has no time_bounds'),
+    (dict(robot='lander'), 'this planner plans for cartpole, not lander'),
     (dict(method='collocation'), "method: unknown 'collocation'"),
     (dict(knots=1), 'knots: 1 is out of range'),
     (dict(knots=100000), 'out of range'),

@@ -59,7 +59,8 @@ def test_cli_service_mode_gives_the_same_json(ros, planner_proc, tmp_path):
     (dict(horizon=2.0, goal=[float('nan')] * 3), 'goal: needs 4 values'),
     (dict(horizon=2.0, start=[0.0, float('nan'), 0.0, 0.0]), 'start: must be finite'),
     (dict(horizon=-1.0), 'horizon: must be > 0'),
-    (dict(horizon=0.0), 'free final time'),
+    (dict(free_final_time=True), 'cartpole has no time_bounds'),
+    (dict(robot='lander'), 'plans for cartpole, not lander'),
     (dict(horizon=2.0, method='spline'), "unknown 'spline'"),
     (dict(horizon=2.0, knots=1), 'knots: 1 is out of range'),
     (dict(horizon=2.0, knots=100000), 'out of range'),
@@ -86,3 +87,28 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
         ros.node.destroy_subscription(sub)
     t, x, _ = trajectory_arrays(latched[0])
     assert len(t) == 201 and np.allclose(x[-1], [1, np.pi, 0, 0], atol=1e-5)  # trajectory_samples: 201
+
+
+def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
+    """Issue 8.5: every field's zero/empty value means "as configured", horizon included."""
+    res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0)
+    assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
+    assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)
+
+
+def seconds_of(duration):
+    return duration.sec + duration.nanosec * 1e-9
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--knots', 1], 'knots: 1 is out of range'),
+    (['--horizon', -1], 'horizon: must be > 0'),
+    (['--start', 1, 2], 'start: needs 4 values'),
+    (['--robot', 'lander'], 'this planner plans for cartpole, not lander'),
+])
+def test_cli_service_mode_passes_the_planners_refusal_on(ros, planner_proc, args, words):
+    """Issue 7.6/7.7: the planner's own message, exit code 1, no traceback; a robot mismatch is refused."""
+    r = run(cli('plan', '--service', *(['--robot', 'cartpole'] if '--robot' not in args else []), *args),
+            timeout=60.0)
+    assert r.returncode == 1 and words in r.stderr, r.stderr
+    assert 'Traceback' not in r.stderr and 'reshape' not in r.stderr

@@ -162,3 +162,15 @@ def test_sigint_stops_node_cleanly(ros):
         code = p.interrupt(timeout=10.0)
     assert code == 0, p.output
     assert 'Traceback' not in p.output, p.output
+
+
+def test_each_kind_of_bad_command_is_reported_even_right_after_another(ros, at_rest):
+    """Issue 7.13: the once-a-second limit is per kind: a NaN right after a wrong length is still said."""
+    pub = ros.publisher(Float64MultiArray, COMMANDS)
+    mark = len(at_rest.output)
+    pub.publish(Float64MultiArray(data=[1.0, 2.0]))
+    ros.spin_for(0.05)
+    pub.publish(Float64MultiArray(data=[math.nan]))
+    assert ros.spin_until(lambda: at_rest.has_output('command is not finite', since=mark), timeout=5.0), \
+        at_rest.output[mark:]
+    assert at_rest.has_output('command has 2 values', since=mark)

@@ -1,6 +1,10 @@
 """The solver layer: option merging, the fatrop structure check, and the cache of JIT-compiled solvers."""
 import os
+import subprocess
+import sys
+from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -43,3 +47,48 @@ def test_jit_solvers_are_compiled_once_then_loaded_from_the_cache(tmp_path, monk
     assert second.success and np.allclose(second.x, first.x) and second.cost == pytest.approx(first.cost)
     assert not list(tmp_path.glob('*.c'))  # no generated sources left in the working directory
     assert solvers.cache_dir() == tmp_path
+
+
+COMPILE = '''
+import sys
+sys.path.insert(0, {test!r})
+from cases import block_move
+from nmpc_ros import transcription
+from nmpc_ros.solvers import OCPSolver
+ocp, case, _ = block_move()
+s = OCPSolver(transcription.create('multiple_shooting', ocp, 8), 'ipopt',
+              {{'jit': True, 'compiler': 'shell', 'jit_options': {{'flags': ['-O0']}}}})
+print(s.solve(case['x0'], T=case['T'], goal_lb=case['goal'], goal_ub=case['goal']).cost)
+'''
+
+
+def test_two_processes_building_one_new_entry_get_one_complete_entry(tmp_path):
+    """Issue 7.5: a compile holds a lock and appears by a rename: two builders at once make one entry,
+    both solve with it, and no build leftovers stay in the cache."""
+    env = dict(os.environ, NMPC_ROS_CACHE=str(tmp_path / 'cache'))
+    script = COMPILE.format(test=str(Path(__file__).parent))
+    procs = [subprocess.Popen([sys.executable, '-c', script], env=env, cwd=tmp_path, text=True,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    costs = [float(o[0].split()[-1]) for o in outs]
+    assert costs[0] == pytest.approx(costs[1], rel=1e-12)
+    cache = tmp_path / 'cache'
+    assert len(list(cache.glob('*.casadi'))) == 1
+    assert not list(cache.glob('*.build-*')) and not list(cache.glob('*.partial'))
+    said = outs[0][1] + outs[1][1]
+    assert said.count('[nmpc_ros] compiling') == 1 and 'compiled' in said  # announced, by the one that built
+
+
+def test_weights_are_parameters_not_constants_of_the_nlp():
+    """Issue 7.5: a controller with other weights is the same NLP (the same compiled solver)."""
+    from nmpc_ros import problems
+    from nmpc_ros.control import settings
+    signatures = []
+    for Q in ([10.0, 10.0, 0.1, 0.1], [1.0, 2.0, 3.0, 4.0]):
+        p = settings.configured('cartpole', Q=Q, R=[0.5])
+        ocp = problems.build_ocp(problems.model_of(p), p, terminal_constraint=False)
+        nlp = transcription.create('multiple_shooting', ocp, 5).nlp
+        signatures.append(ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize())
+        assert ocp.weights.get('Q') == pytest.approx(Q)
+    assert signatures[0] == signatures[1]

@@ -1,8 +1,10 @@
 """``nmpc-ros launch``: the project's nodes as separate processes, with one robot's parameters.
 
-With the controller among the nodes, the run is recorded from the topics and ends with a summary
-(settling time, final error, max |u|, solve times, achieved rate), a PNG plot, and optionally a JSON
-summary and a rendered video.
+Everything given (robot, files, --set values, duration, pushes, rendering) is checked before any node
+starts. With the controller among the nodes, the run is recorded from the topics and ends with a summary
+(settling time, final state error, max |u|, solve times, achieved rate), a PNG plot, and optionally a
+JSON summary and a rendered video. ``--duration`` counts from the controller's first command, so a
+controller that is still preparing (compiling its solver) is waited for, not cut short.
 """
 import json
 import sys
@@ -18,6 +20,7 @@ from . import processes
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
+PREPARE_S = 600.0   # longest wait for the controller's first command (a first JIT compile takes ~30 s)
 LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: which state the summary times, and how closely
 SUMMARY_SCHEMA = [
     config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
@@ -30,7 +33,8 @@ def add_parser(sub):
     p = sub.add_parser('launch', help='start the nodes for a robot; Ctrl-C stops them all')
     p.add_argument('--robot', default='cartpole', help='config/<robot>.yaml to use (default cartpole)')
     p.add_argument('--mode', choices=controller.MODES, help='controller mode (default: the config\'s)')
-    p.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0 = until Ctrl-C)')
+    p.add_argument('--duration', type=float, default=0.0,
+                   help='stop this many seconds after the controller\'s first command (0 = until Ctrl-C)')
     p.add_argument('--nodes', nargs='+', choices=sorted(NODES),
                    help='which nodes to start (default: every node the robot\'s config has a section for)')
     p.add_argument('--params', action='append', default=[], metavar='FILE',
@@ -71,6 +75,49 @@ def pushes(specs: list) -> list:
         raise ValueError(f'--push needs TIME:FX (seconds:newtons), got {specs}') from None
 
 
+def node_schemas() -> dict:
+    """Each node's parameter schema, to check a launch's settings before starting anything."""
+    from sim_node.node import SCHEMA as SIM
+    from .. import planner
+    return {'sim_node': SIM, 'planner_node': planner.SCHEMA, 'nmpc_node': controller.SCHEMA,
+            LAUNCH_SECTION: SUMMARY_SCHEMA}
+
+
+def node_settings(robot: str, node: str, params_files, settings: dict) -> dict:
+    """The flat values ``node`` gets: the robot's file, then each ``--params`` file, then ``--set``."""
+    values = {}
+    for path in [config.robot_file(robot)] + list(params_files):
+        values.update(config.node_values(path, node))
+    values.update(typed(settings.get(node, {})))
+    return values
+
+
+def check(args, settings: dict, nodes: list):
+    """Refuse, before anything starts, what would fail or be ignored later (raises ValueError)."""
+    if not args.duration >= 0:
+        raise ValueError(f'--duration must be >= 0 s (0 = until Ctrl-C), got {args.duration}')
+    for f in args.params:
+        if not Path(f).is_file():
+            raise ValueError(f'--params: no such file {f}')
+        try:
+            yaml.safe_load(Path(f).read_text())
+        except yaml.YAMLError as e:
+            raise ValueError(f'--params {f}: not a YAML parameters file ({e})') from None
+    schemas = node_schemas()
+    unknown = sorted(set(settings) - set(schemas))
+    if unknown:
+        raise ValueError(f'--set: no node named {", ".join(unknown)} (nodes: {", ".join(schemas)})')
+    for node in [NODES[n] for n in nodes] + [LAUNCH_SECTION]:
+        values = node_settings(args.robot, node, args.params, settings)
+        try:
+            config.validate(schemas[node], values, ignore=('use_sim_time', 'qos_overrides.'))
+        except config.ParameterError as e:
+            raise ValueError(f'{node}: {e}') from None
+    if args.video:
+        from sim_node.render import check as rendering_works
+        rendering_works()
+
+
 def configured_nodes(path) -> list:
     """The short names of the nodes that config file ``path`` has a section for."""
     return [short for short, node in NODES.items() if config.has_section(path, node)]
@@ -80,8 +127,9 @@ def run(args) -> int:
     settings, schedule = overrides(args.set, args.mode), pushes(args.push)
     path = config.robot_file(args.robot)
     nodes = args.nodes or configured_nodes(path)
+    check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
-    what = summary_setup(args.robot, settings) if recording else None  # bad settings fail before starting
+    what = summary_setup(args.robot, args.params, settings) if recording else None
     with processes.stop_signals() as stop:
         recorder, procs = None, []
         try:
@@ -92,7 +140,10 @@ def run(args) -> int:
                 recorder = Recorder(what['model'])
                 procs = processes.start(args.robot, ['sim_node'], args.params, settings)
                 if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
-                    print(f'[launch] no /joint_states from sim_node within {STARTUP_S} s', file=sys.stderr)
+                    code = procs[0].proc.poll()
+                    print(f'[launch] sim_node exited with code {code} before publishing /joint_states'
+                          if code is not None else f'[launch] no /joint_states from sim_node within {STARTUP_S} s',
+                          file=sys.stderr)
                 settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
                 nodes = [n for n in nodes if n != 'sim']
             if not stop.is_set():
@@ -102,7 +153,8 @@ def run(args) -> int:
                 while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
-            code = processes.supervise(procs, args.duration, stop, on_tick)
+            ready = (lambda: bool(recorder.tu)) if recorder else None
+            code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
         except BaseException:
             processes.stop_all(procs)
             raise
@@ -114,16 +166,16 @@ def run(args) -> int:
     return code
 
 
-def summary_setup(robot: str, settings: dict) -> dict:
-    """What the summary of this run needs, checked now: the controller's parameters (with the overrides),
-    its model, the goal (setpoint, or the plan's goal), the watched state and tolerance."""
-    path = config.robot_file(robot)
-    nmpc = controller.configured(robot, **typed(settings.get('nmpc_node', {})))
+def summary_setup(robot: str, params_files, settings: dict) -> dict:
+    """What the summary of this run needs, checked now: the controller's parameters (with the --params
+    files and --set values), its model, the goal (setpoint, or the plan's goal), the watched state and
+    tolerance."""
+    nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings))
     model = problems.model_of(nmpc)
     checked = controller.resolve(model, nmpc)
     goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
-        (nmpc['plan_goal'] or config.node_values(path, 'planner_node')['goal'])
-    sec = config.validate(SUMMARY_SCHEMA, config.node_values(path, LAUNCH_SECTION))
+        (nmpc['plan_goal'] or node_settings(robot, 'planner_node', params_files, settings)['goal'])
+    sec = config.validate(SUMMARY_SCHEMA, node_settings(robot, LAUNCH_SECTION, params_files, settings))
     if sec['watch'] not in model.state_names:
         raise config.ParameterError(f'{LAUNCH_SECTION}.watch: no state named {sec["watch"]!r}')
     return {'nmpc': nmpc, 'model': model, 'goal': np.asarray(goal, float), 'section': sec,
@@ -139,7 +191,7 @@ def report(args, recorder, what):
     model, goal, nmpc = what['model'], what['goal'], what['nmpc']
     s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'])
     st = np.array(recorder.solve_times)
-    rates = [float(r[2]['rate']) for r in recorder.reports if 'rate' in r[2]]
+    rates = [float(r[2]['rate_hz']) for r in recorder.reports if 'rate_hz' in r[2]]
     s.update(robot=args.robot, mode=nmpc['mode'],
              solve_time_ms={'median': float(np.median(st)) if st.size else None,
                             'p95': float(np.percentile(st, 95)) if st.size else None,
@@ -152,7 +204,7 @@ def report(args, recorder, what):
     plot = out / f'{args.robot}_{s["mode"]}.png'
     plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
              f'{args.robot} closed loop, {s["mode"]} mode',
-             None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'])
+             None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'], what['angles'])
     s['plot'] = str(plot)
     print(format_summary(s, what['section'], model, goal[what['watch']]))
     if args.summary:
@@ -173,7 +225,9 @@ def format_summary(s, sec, model, target) -> str:
     return '\n'.join([
         f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time',
         f'  settled (|{sec["watch"]} - {target:.4g}| < {sec["tolerance"]}): {settle}',
-        f'  final error: {s["final_error"]:.4g}; final state {np.round(s["final_state"], 4).tolist()}',
+        f'  final error: |{sec["watch"]} - goal| {s["final_error"]:.4g}; whole state |x - goal| '
+        f'{s["final_state_error_norm"]:.4g} (per state {np.round(s["final_state_error"], 4).tolist()})',
+        f'  final state {np.round(s["final_state"], 4).tolist()}, goal {np.round(s["goal"], 4).tolist()}',
         f'  max |u|: {np.round(s["max_abs_u"], 3).tolist()} (limits {limits})',
         f'  solve time: {solve}',
         f'  achieved rate: {s["rate_hz"] or 0:.1f} Hz, deadline misses: {s["deadline_misses"]}',

@@ -1,6 +1,10 @@
 """``nmpc-ros``: topics, echo, launch (and plan) without the ``ros2`` command line."""
 import argparse
+import os
 import sys
+
+if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a display: EGL, chosen before
+    os.environ.setdefault('MUJOCO_GL', 'egl')  # mujoco is first imported
 
 from rclpy.executors import ExternalShutdownException
 

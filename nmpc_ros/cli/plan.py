@@ -1,7 +1,8 @@
 """``nmpc-ros plan``: solve a trajectory optimization in-process, or through the running planner node.
 
 Defaults (method, knots, horizon, start, goal) come from the robot's config in both modes, so that the
-two give the same answer to the same command line.
+two give the same answer to the same command line. A plan is an answer, not a command: only with
+``--execute`` is it handed to the running controller (nmpc_node's ~/plan topic).
 """
 import json
 import sys
@@ -23,7 +24,8 @@ def add_parser(sub):
     p.add_argument('--knots', type=int, help='number of intervals N (default: the config\'s)')
     time = p.add_mutually_exclusive_group()
     time.add_argument('--horizon', type=float, help='final time T [s] (default: the config\'s)')
-    time.add_argument('--free-time', action='store_true', help='free final time within the config\'s time_bounds')
+    time.add_argument('--free-time', action='store_true', help='free final time within the config\'s time_bounds '
+                      '(default: as the config says)')
     p.add_argument('--start', type=float, nargs='+', help='initial state, state order (default: the config\'s)')
     p.add_argument('--goal', type=float, nargs='+', help='final state; nan leaves a component free')
     p.add_argument('--json', metavar='FILE', help='write the result as JSON')
@@ -31,30 +33,49 @@ def add_parser(sub):
     p.add_argument('--service', action='store_true', help='ask the running planner node instead of solving here')
     p.add_argument('--service-name', default='/planner_node/plan_trajectory', help='service to call with --service')
     p.add_argument('--wait', type=float, default=10.0, help='with --service: how long to wait for it [s]')
+    p.add_argument('--execute', metavar='CONTROLLER', nargs='?', const='/nmpc_node',
+                   help='hand a successful plan to the running controller (default /nmpc_node) on its ~/plan '
+                        'topic: it follows the plan if it starts near the current state (track/tvlqr/open_loop modes)')
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     cfg = planner.configured(args.robot)
     request = dict(start=args.start, goal=args.goal, knots=args.knots or cfg['knots'],
-                   method=args.method or cfg['method'],
-                   horizon=0.0 if args.free_time else (cfg['horizon'] if args.horizon is None else args.horizon))
-    dense = DENSE_PLOT if args.plot else 0
+                   method=args.method or cfg['method'], horizon=args.horizon,
+                   free_final_time=True if args.free_time else None, robot=args.robot)
+    dense = DENSE_PLOT if args.plot or args.execute else 0
+    if args.horizon is not None and not args.horizon > 0:
+        print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
+        return 1
+    model = problems.model_of(cfg)
     if args.service:
         from . import service_call
-        result = service_call.plan(args.service_name, request, dense, args.wait)
-        model = problems.model_of(cfg)
-    else:
-        pl = planner.Planner(cfg)
         try:
-            plan = pl.plan(dense_samples=dense, **request)
+            result = service_call.plan(args.service_name, request, dense, args.wait)
+        except TimeoutError as e:
+            print(e, file=sys.stderr)
+            return 1
+        if result is None or not result['t']:
+            print(result['message'] if result else 'no answer', file=sys.stderr)
+            return 1
+    else:
+        try:
+            plan = planner.Planner(cfg).plan(dense_samples=dense, **request)
         except planner.PlanRequestError as e:
             print(f'invalid request: {e}', file=sys.stderr)
             return 1
         result = dict(plan.to_json(), dense=plan.dense)
-        model = pl.model
     result.update(robot=args.robot, method=request['method'])
     print(result['message'])
+    if args.execute and result['success']:
+        from . import service_call
+        try:
+            service_call.execute(args.execute, model.joint_names, result, args.wait)
+        except TimeoutError as e:
+            print(e, file=sys.stderr)
+            return 1
+        print(f'handed to {args.execute}/plan')
     if args.json:
         with open(args.json, 'w') as f:
             json.dump({k: result[k] for k in JSON_KEYS}, f, indent=1)

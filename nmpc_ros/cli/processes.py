@@ -106,16 +106,27 @@ def stop_all(procs: list) -> dict:
     return {p.name: p.wait(deadline) for p in procs}
 
 
-def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None) -> int:
+def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None, ready=None,
+              prepare_timeout: float = 0.0) -> int:
     """Run until ``duration`` s pass (0 = until ``stop`` is set, e.g. by Ctrl-C) or a node dies; then stop
-    them all. Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
+    them all. With ``ready`` (a callable), the duration counts from when ready() first holds, waiting up
+    to ``prepare_timeout`` s for it (e.g. a controller that compiles its solver before commanding).
+    Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
     """
-    start_time = time.monotonic()
-    dead = []
+    start_time, began = time.monotonic(), ready is None
+    dead, timed_out = [], False
     try:
         while not stop.is_set():
             dead = [p for p in procs if p.died()]
-            if dead or (duration > 0 and time.monotonic() - start_time >= duration):
+            now = time.monotonic()
+            if not began and ready():
+                began, start_time = True, now
+            if not began and now - start_time > prepare_timeout:
+                print(f'[launch] no command from the controller within {prepare_timeout:.0f} s; stopping',
+                      file=sys.stderr)
+                timed_out = True
+                break
+            if dead or (began and duration > 0 and now - start_time >= duration):
                 break
             if on_tick:
                 on_tick()
@@ -127,4 +138,4 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None)
     unclean = {n: c for n, c in codes.items() if c != 0}
     if unclean and not dead:
         print(f'[launch] unclean exit: {unclean}', file=sys.stderr)
-    return 1 if dead or unclean else 0
+    return 1 if dead or unclean or timed_out else 0

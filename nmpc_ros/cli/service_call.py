@@ -1,13 +1,19 @@
-"""Calling planner_node's ~/plan_trajectory from the CLI (like ``ros2 service call``)."""
-import rclpy
+"""Calling planner_node's ~/plan_trajectory from the CLI (like ``ros2 service call``), and handing a plan
+to a controller (its ~/plan topic)."""
+import time
 
-from ..nodes.messages import trajectory_arrays
+import numpy as np
+import rclpy
+from trajectory_msgs.msg import JointTrajectory
+
+from ..nodes.messages import trajectory_arrays, trajectory_msg
 from .graph import cli_node
 
 
 def plan(service: str, request: dict, dense_samples: int, wait: float) -> dict:
-    """The planner's answer to ``request`` (start, goal: None = the node's default; horizon, knots, method)
-    as a dict with success, message, t, x, u, cost, solve_time_s, iterations, dense.
+    """The planner's answer to ``request`` (start, goal: None = the node's default; horizon None = the
+    node's; free_final_time None = the node's choice; knots, method, robot) as a dict with success,
+    message, t, x, u, cost, solve_time_s, iterations, dense (t empty when the planner refused).
 
     Raises TimeoutError if the service is not there within ``wait`` s.
     """
@@ -19,14 +25,40 @@ def plan(service: str, request: dict, dense_samples: int, wait: float) -> dict:
         if not client.wait_for_service(timeout_sec=wait):
             raise TimeoutError(f'service {service} is not available (is planner_node running?)')
         future = client.call_async(PlanTrajectory.Request(
-            start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon']),
-            knots=request['knots'], method=request['method'], dense_samples=dense_samples))
+            start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon'] or 0.0),
+            free_final_time=bool(request['free_final_time']), knots=request['knots'], method=request['method'],
+            dense_samples=dense_samples, robot=request['robot'] or ''))
         rclpy.spin_until_future_complete(node, future)
         res = future.result()
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    t, x, u = trajectory_arrays(res.trajectory)
-    return {'success': res.success, 'message': res.message, 't': t.tolist(), 'x': x.tolist(), 'u': u.tolist(),
-            'cost': res.cost, 'solve_time_s': res.solve_time, 'iterations': res.iterations,
-            'dense': trajectory_arrays(res.dense_trajectory) if res.dense_trajectory.points else None}
+    out = {'success': res.success, 'message': res.message, 'cost': res.cost, 'solve_time_s': res.solve_time,
+           'iterations': res.iterations, 't': [], 'x': [], 'u': [], 'dense': None}
+    if res.trajectory.points:
+        t, x, u = trajectory_arrays(res.trajectory)
+        out.update(t=t.tolist(), x=x.tolist(), u=u.tolist())
+    if res.dense_trajectory.points:
+        out['dense'] = trajectory_arrays(res.dense_trajectory)
+    return out
+
+
+def execute(controller: str, joint_names, result: dict, wait: float):
+    """Publish the plan in ``result`` (t, x, u; dense when there) on ``controller``/plan, once the
+    controller subscribes (within ``wait`` s; raises TimeoutError otherwise)."""
+    t, x, u = result['dense'] if result.get('dense') is not None else (result['t'], result['x'], result['u'])
+    rclpy.init()
+    node = cli_node('execute')
+    try:
+        pub = node.create_publisher(JointTrajectory, f'{controller.rstrip("/")}/plan', 10)
+        deadline = time.monotonic() + wait
+        while pub.get_subscription_count() == 0:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{controller} does not subscribe to {controller}/plan (is it running in a '
+                                   'plan mode?)')
+            time.sleep(0.05)
+        pub.publish(trajectory_msg(joint_names, np.asarray(t), np.asarray(x), np.asarray(u)))
+        time.sleep(0.2)  # let the reliable writer deliver before the node goes
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -30,11 +30,15 @@ class StepResult:
     solve_time: float
     cost: float
     trajectory: object  # Trajectory of the horizon (t from 0), or None
+    converged: bool = True  # False: success from an iterate the solver stopped at (feasible, not optimal)
 
 
 class NMPC:
     """N steps of dt [s] on ``model``; ``params`` as validated by nmpc_node's schema (Q, R, Qf, bounds,
-    solver, solver_options, method, integrator...)."""
+    solver, solver_options, method, integrator, feasible_tolerance...). A solve that stops short of
+    convergence (the iteration limit) still counts when its point is feasible to ``feasible_tolerance``:
+    a dynamically consistent plan from the measured state, only not optimal (as a real-time iteration).
+    Any finite last iterate warm-starts the next step; ``reset`` forgets it (a cold start)."""
 
     def __init__(self, model, params: dict, N: int, dt: float, method: str = 'multiple_shooting'):
         self.model, self.N, self.dt = model, N, dt
@@ -49,6 +53,7 @@ class NMPC:
             solver, options = 'sqpmethod', merge(RTI_OPTIONS, options)
         self.solver = OCPSolver(tr, solver, options)
         self.ocp = ocp
+        self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
 
     def reset(self):
@@ -85,8 +90,11 @@ class NMPC:
             sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
         else:
             sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
-        ok = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x)) and (sol.success or self.rti)
-        if ok:
+        finite = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x))
+        usable = not sol.success and sol.violation <= self.feasible_tol  # stopped early at a feasible point
+        ok = finite and (sol.success or self.rti or usable)
+        if finite:  # a failed solve's last iterate still starts the next one (continuation, as in RTI)
             self.previous, self.previous_t = sol, t
-        return StepResult(sol.u[0].copy(), bool(ok), sol.status, sol.iterations, sol.solve_time, sol.cost,
-                          sol if ok else None)
+        status = f'{sol.status}: stopped at a feasible iterate (violation {sol.violation:.1e})' if usable else sol.status
+        return StepResult(sol.u[0].copy(), bool(ok), status, sol.iterations, sol.solve_time, sol.cost,
+                          sol if ok else None, converged=bool(sol.success or self.rti))

@@ -15,10 +15,12 @@ class Setpoint:
 
 
 class PlanReference:
-    """A plan given by samples t (M,), x (M, nx), u (M, nu), interpolated linearly; before t[0] and after
-    t[-1] it holds the first and last sample (a plan ends at rest at its goal)."""
+    """A plan given by samples t (M,), x (M, nx), u (M, nu), interpolated linearly. Before t[0] it holds
+    the first sample; after t[-1] its goal: the last state with ``u_end`` (nu,), the control that holds
+    that state (None: the last sample's control). A plan's last control is where its optimizer left it,
+    not the one that keeps the robot at the goal."""
 
-    def __init__(self, t, x, u):
+    def __init__(self, t, x, u, u_end=None):
         self.t, self.x, self.u = np.asarray(t, float), np.atleast_2d(x).astype(float), np.atleast_2d(u).astype(float)
         if self.t.ndim != 1 or len(self.t) < 2 or np.any(np.diff(self.t) <= 0):
             raise ValueError('a plan needs at least 2 samples at increasing times')
@@ -26,6 +28,7 @@ class PlanReference:
             raise ValueError('a plan needs one state and one control per sample time')
         if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.u))):
             raise ValueError('a plan must be finite')
+        self.u_end = self.u[-1].copy() if u_end is None else np.asarray(u_end, float).reshape(-1)
 
     @property
     def T(self) -> float:
@@ -34,7 +37,9 @@ class PlanReference:
     def at(self, t):
         t = np.atleast_1d(np.asarray(t, float))
         interp = lambda v: np.stack([np.interp(t, self.t, v[:, i]) for i in range(v.shape[1])], axis=1)  # noqa: E731
-        return interp(self.x), interp(self.u)
+        u = interp(self.u)
+        u[t > self.t[-1]] = self.u_end
+        return interp(self.x), u
 
 
 def wrap_near(x, x_ref, angles) -> np.ndarray:

@@ -18,16 +18,24 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('dt', 'float', 0.05, 'NMPC interval [s]', positive),
     Param('method', 'str', 'multiple_shooting', 'NMPC transcription', one_of(*METHODS)),
     Param('state_bound_penalty', 'float', 1e4, 'weight of soft state bounds (0 = hard)', non_negative),
+    Param('feasible_tolerance', 'float', 1e-4, 'a solve stopped by its iteration limit is still used when its '
+          'constraint violation is below this (0 = only converged solves)', non_negative),
     Param('state_limit', 'float', 1e4, 'a state component beyond +-this is implausible: safe command', positive),
     Param('setpoint', 'floats', None, 'setpoint mode: target state, state order'),
     Param('setpoint_control', 'floats', [], 'setpoint mode: control at the target ([] = 0)'),
     Param('state_timeout', 'float', 0.2, 'a state older than this [s] is stale: safe command', positive),
+    Param('startup_grace', 'float', 10.0, 'seconds after start within which waiting for the first state or plan '
+          'is a normal start-up (WAIT, logged as INFO), not an ERROR', non_negative),
     Param('safe_command', 'floats', [], 'command without a fresh state or solution ([] = zeros)'),
     Param('wrap_angles', 'strs', [], 'state components (names) that are angles: a full turn is the same state'),
     Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal); needed in tvlqr mode'),
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
-    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service asked at start-up'),
-    Param('plan_topic', 'str', '/planner_node/trajectory', 'plans to follow (transient-local)'),
+    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '
+          'plan (at start-up and on ~/replan)'),
+    Param('plan_samples', 'int', 201, 'points of the asked plan, resampled through the method\'s interpolation '
+          '(0 = the knots)', non_negative),
+    Param('plan_start_tolerance', 'float', 0.5, 'a plan handed on ~/plan must start within this distance '
+          '(Euclidean, angles wrapped) of the current state', positive),
     Param('plan_method', 'str', '', 'method of the start-up plan ("" = the planner\'s)'),
     Param('plan_knots', 'int', 0, 'knots of the start-up plan (0 = the planner\'s)', non_negative),
     Param('plan_horizon', 'float', 2.0, 'final time of the start-up plan [s] (0 = free)', non_negative),

@@ -3,15 +3,21 @@ latest state into a command that is always finite and within the actuator limits
 
 Modes: setpoint (NMPC to a fixed state), track (NMPC along a plan), tvlqr (TVLQR along a plan),
 open_loop (replay the plan's controls; a baseline that shows why feedback is needed).
-Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR.
-A failed NMPC solve -> the previous solution shifted to now while it lasts (WARN), then the safe
-command (ERROR). Every command is clamped to the limits; a non-finite one becomes the safe command.
+Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR. Before
+the first state or plan has had ``startup_grace`` s to arrive, the safe command is a normal start-up:
+level WAIT, not ERROR (a state that goes stale later is always an ERROR).
+A failed NMPC solve -> the previous solution shifted to now while it lasts (WARN; the failed iterate
+warm-starts the next solve), then the safe command (ERROR) for that period and a cold start from the
+state measured next: the controller never gives up while it has a valid state. Every command is clamped to the limits; a
+non-finite one becomes the safe command. After a plan ends, its goal is held: the goal state with the
+control that keeps it there (control.lqr.equilibrium_control), not the plan's last control.
 """
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import settings
+from .lqr import equilibrium_control
 from .nmpc import NMPC
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
@@ -22,7 +28,7 @@ class Command:
     """The outcome of one control period."""
 
     u: np.ndarray
-    level: str                    # 'OK', 'WARN' or 'ERROR'
+    level: str                    # 'OK', 'WAIT' (starting up: safe command), 'WARN' or 'ERROR'
     message: str
     solve_time: float = 0.0       # [s], 0 when nothing was solved
     iterations: int = 0
@@ -42,11 +48,11 @@ class Window:
     def summary(self) -> dict:
         st, dt = np.array(self.solve_times), np.diff(self.step_times)
         return {'solve_times_ms': ' '.join(f'{1e3 * v:.3f}' for v in st),
-                'solve_time_median': float(np.median(st)) if st.size else 0.0,
-                'solve_time_max': float(st.max()) if st.size else 0.0,
+                'solve_time_median_ms': float(1e3 * np.median(st)) if st.size else 0.0,
+                'solve_time_max_ms': float(1e3 * st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
                 'cost_median': float(np.median(self.costs)) if self.costs else float('nan'),
-                'rate': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
+                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
 
 
 class ControlLoop:
@@ -68,6 +74,37 @@ class ControlLoop:
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
         self.window = Window()
+        self.started = None           # controller clock [s] of the first step (for the start-up grace)
+
+    def warm_up(self):
+        """One solve from the setpoint, forgotten afterwards: loads and touches the solver before the first
+        real state, so that the first control step takes as long as any other."""
+        if self.nmpc is not None:
+            times = self.nmpc.horizon_times(0.0)
+            self.nmpc.step(self.setpoint.x_ref if self.setpoint.x_ref.size else np.zeros(self.model.nx),
+                           *self.setpoint.at(times) if self.mode == 'setpoint' else
+                           (np.zeros((len(times), self.model.nx)), np.zeros((len(times), self.model.nu))), 0.0)
+            self.nmpc.reset()
+
+    def set_setpoint(self, x_ref):
+        """A new target state (nx,) for setpoint mode, used from the next step on. Raises ValueError."""
+        if self.mode != 'setpoint':
+            raise ValueError(f'the setpoint is used in setpoint mode only (this controller runs {self.mode})')
+        x_ref = np.asarray(x_ref, float).reshape(-1)
+        if x_ref.size != self.model.nx or not np.all(np.isfinite(x_ref)):
+            raise ValueError(f'a setpoint needs {self.model.nx} finite values ({", ".join(self.model.state_names)})')
+        self.setpoint = Setpoint(x_ref, self.setpoint.u_ref)
+
+    def set_weights(self, name: str, values):
+        """Change the NMPC cost weight ``name`` (Q, R, Qf or fuel; diagonal, >= 0) from the next step on,
+        without rebuilding the solver (the weights are NLP parameters). Raises ValueError."""
+        if self.nmpc is None:
+            raise ValueError(f'{name} weighs the NMPC cost; {self.mode} mode runs no NMPC')
+        if np.any(np.asarray(values, float) < 0):
+            raise ValueError('weights must be >= 0')
+        if name == 'Qf' and 'Qf' not in self.nmpc.ocp.weights.names:
+            raise ValueError('the controller was started without a terminal cost; configure Qf at start-up')
+        self.nmpc.ocp.weights.set({name: values})
 
     @property
     def needs_plan(self) -> bool:
@@ -82,7 +119,7 @@ class ControlLoop:
         if x.shape[1] != self.model.nx or u.shape[1] != self.model.nu:
             raise ValueError(f'plan has {x.shape[1]} states and {u.shape[1]} controls, the model '
                              f'{self.model.nx} and {self.model.nu}')
-        plan = PlanReference(t, x, u)
+        plan = PlanReference(t, x, u, u_end=equilibrium_control(self.model, x[-1], u[-1], self.u_lb, self.u_ub))
         if self.mode == 'tvlqr':
             self.tvlqr = TVLQR(self.model, plan, self.v['tvlqr_Q'], self.v['tvlqr_R'], angles=self.angles)
         self.plan, self.plan_start = plan, start
@@ -94,14 +131,16 @@ class ControlLoop:
         """The command for the state x (nx,) measured at time t [s], received ``state_age`` s ago
         (x None: no valid state yet); ``now`` [s] is the controller's clock (for the achieved rate)."""
         self.window.step_times.append(now)
+        self.started = now if self.started is None else self.started
+        starting = now - self.started < self.p['startup_grace']
         if x is None:
-            return self._safe('no valid state received yet')
+            return self._safe('no valid state received yet', 'WAIT' if starting else 'ERROR')
         if state_age > self.p['state_timeout']:
             return self._safe(f'stale state: last one {state_age:.3f} s ago (timeout {self.p["state_timeout"]} s)')
         if np.any(np.abs(x) > self.p['state_limit']):
             return self._safe(f'implausible state {np.asarray(x).tolist()} (state_limit {self.p["state_limit"]})')
         if self.needs_plan and self.plan is None:
-            return self._safe(f'{self.mode}: waiting for a plan')
+            return self._safe(f'{self.mode}: waiting for a plan', 'WAIT' if starting else 'ERROR')
         if self.mode == 'tvlqr':
             return self._clamped(Command(self.tvlqr.command(t - self.plan_start, x), 'OK', 'tvlqr'))
         if self.mode == 'open_loop':
@@ -119,14 +158,18 @@ class ControlLoop:
             self.window.costs.append(r.cost)
             self.fallback = (t, r.trajectory)
             pred = (times, r.trajectory.x, r.trajectory.u)
-            return self._clamped(Command(r.u, 'OK', f'solved ({r.status})', r.solve_time, r.iterations, pred))
+            return self._clamped(Command(r.u, 'OK' if r.converged else 'WARN', f'solved ({r.status})',
+                                         r.solve_time, r.iterations, pred))
         if self.fallback is not None:
             start, prev = self.fallback
             if 0 <= t - start < prev.T:
                 u = prev.sample(t - start)[1][0]
                 return self._clamped(Command(u, 'WARN', f'solver failed ({r.status}); using the previous '
                                              f'solution, {t - start:.3f} s on', r.solve_time, r.iterations))
-        return self._safe(f'solver failed ({r.status}) and no previous solution is left')
+        self.fallback = None
+        self.nmpc.reset()  # the next period starts cold from the state it measures
+        return self._safe(f'solver failed ({r.status}) and no previous solution is left; the next step starts '
+                          f'cold from the measured state')
 
     def _clamped(self, c: Command) -> Command:
         if not np.all(np.isfinite(c.u)):
@@ -134,8 +177,8 @@ class ControlLoop:
         c.u = np.clip(c.u, self.u_lb, self.u_ub)
         return c
 
-    def _safe(self, why: str) -> Command:
-        return Command(self.safe.copy(), 'ERROR', why)
+    def _safe(self, why: str, level: str = 'ERROR') -> Command:
+        return Command(self.safe.copy(), level, why)
 
     def deadline_missed(self):
         self.window.misses += 1

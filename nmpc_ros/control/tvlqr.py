@@ -3,8 +3,8 @@
 Linearize x' = f(x, u) along the plan, A(t) = ∂f/∂x, B(t) = ∂f/∂u, integrate the Riccati equation
     -S' = Q + A'S + S A - S B R⁻¹ B' S
 backwards from S(T) = S_f, and apply u = u_ff(t) + K(t)(x_ref(t) - x) with K = R⁻¹ B' S. S_f is the
-infinite-horizon LQR solution at the plan's final state (an equilibrium, e.g. the pole up), so the same
-gain keeps stabilizing after the plan ends.
+infinite-horizon LQR solution at the plan's goal (its final state with the control that holds it,
+plan.u_end), and after the plan ends the controller is that LQR: u = u_end + K_f (x_goal - x).
 """
 import numpy as np
 
@@ -31,7 +31,9 @@ class TVLQR:
         A = np.array(A).reshape(model.nx, 2 * n + 1, model.nx).transpose(1, 0, 2)
         B = np.array(B).reshape(model.nx, 2 * n + 1, model.nu).transpose(1, 0, 2)
         BRB = B @ self.Rinv @ B.transpose(0, 2, 1)
-        S = care(A[-1], B[-1], self.Q, self.R)
+        A_f, B_f = (np.array(M) for M in jacobians(model)(plan.x[-1], plan.u_end))
+        S = care(A_f, B_f, self.Q, self.R)
+        self.K_goal = self.Rinv @ B_f.T @ S
         rhs = lambda j, S: self.Q + A[j].T @ S + S @ A[j] - S @ BRB[j] @ S  # noqa: E731  dS/d(-t)
         self.K = np.empty((n + 1, model.nu, model.nx))
         self.K[n] = self.Rinv @ B[2 * n].T @ S
@@ -46,7 +48,9 @@ class TVLQR:
             self.K[i - 1] = self.Rinv @ B[2 * i - 2].T @ S
 
     def gain(self, t) -> np.ndarray:
-        """K(t) (nu, nx), linearly interpolated; the final gain after the plan ends."""
+        """K(t) (nu, nx), linearly interpolated; the goal's LQR gain after the plan ends."""
+        if t > self.t[-1]:
+            return self.K_goal
         i = np.clip(np.searchsorted(self.t, t) - 1, 0, len(self.t) - 2)
         a = np.clip((t - self.t[i]) / (self.t[i + 1] - self.t[i]), 0.0, 1.0)
         return (1 - a) * self.K[i] + a * self.K[i + 1]

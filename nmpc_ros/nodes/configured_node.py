@@ -1,7 +1,9 @@
 """The base of every node: parameters from a schema, and the QoS profiles the contracts use."""
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
+from ..config import validate
 from . import parameters
 
 DEPTH_1 = QoSProfile(depth=1)  # state and commands: only the latest matters
@@ -11,9 +13,40 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)  # th
 class ConfiguredNode(Node):
     """A node whose parameters (``self.p``) are validated against ``schema`` at start-up.
 
-    Raises ParameterError naming every bad parameter (the runner turns it into exit code 2).
+    Raises ParameterError naming every bad parameter (the runner turns it into exit code 2). At run time
+    (``ros2 param set``) only the parameters in ``self.live`` may change: {name: apply(value)}, checked
+    against the schema first, and ``apply`` may refuse with a ValueError; every other change is refused
+    with the reason, never accepted and ignored.
     """
 
     def __init__(self, name: str, schema):
         super().__init__(name, allow_undeclared_parameters=True, automatically_declare_parameters_from_overrides=True)
         self.p = parameters.load(self, schema)
+        self.schema = {p.name: p for p in schema}
+        self.live = {}
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _on_set_parameters(self, changes) -> SetParametersResult:
+        checked = []
+        for change in changes:
+            name = change.name
+            if name.startswith(parameters.ROS_OWN):
+                continue
+            if name not in self.live:
+                live = ', '.join(sorted(self.live)) or 'none'
+                return SetParametersResult(successful=False, reason=(
+                    f'{name} is read-only while {self.get_name()} runs (set it at start-up); '
+                    f'parameters that can change live: {live}'))
+            value = change.value
+            value = list(value) if hasattr(value, 'tolist') or isinstance(value, tuple) else value
+            try:
+                checked.append((name, validate([self.schema[name]], {name: value})[name]))
+            except ValueError as e:
+                return SetParametersResult(successful=False, reason=str(e))
+        try:
+            for name, value in checked:
+                self.live[name](value)
+                self.p[name] = value
+        except ValueError as e:
+            return SetParametersResult(successful=False, reason=f'{name}: {e}')
+        return SetParametersResult(successful=True)

@@ -56,7 +56,9 @@ def trajectory_arrays(msg):
     return t, x, u
 
 
-LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN, 'ERROR': DiagnosticStatus.ERROR}
+# WAIT (a normal start-up: safe command while waiting for a first state, plan or subscriber) is OK.
+LEVELS = {'OK': DiagnosticStatus.OK, 'WAIT': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+          'ERROR': DiagnosticStatus.ERROR}
 
 
 def diagnostics(name: str, level: str, message: str, values: dict, stamp=None):

@@ -1,27 +1,33 @@
 """nmpc_node: the closed loop's controller.
 
-Subscribes /joint_states (any joint order) and the planner's /planner_node/trajectory (transient-local),
-runs the control loop (nmpc_ros.control.supervisor) and publishes /effort_controller/commands,
-~/predicted_trajectory and /diagnostics. A control step runs when a state arrives at least one period
-(1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow fresh
-states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no state
-comes (the safe command, ERROR). In the plan modes it asks the planner for a plan from the current state
-at start-up and follows every plan the planner publishes afterwards. A steady-clock watchdog keeps
+Subscribes /joint_states (any joint order), runs the control loop (nmpc_ros.control.supervisor) and
+publishes /effort_controller/commands, ~/predicted_trajectory and /diagnostics. A control step runs when
+a state arrives at least one period (1/``rate``, in its stamps' time) after the state of the previous
+step, so that commands follow fresh states; a timer at ``rate`` on the node's clock (sim time with
+use_sim_time) steps the loop when no state comes (the safe command, ERROR). A steady-clock watchdog keeps
 commanding the safe value if even the timer stops (e.g. /clock stopped with the simulator).
+
+What changes the robot's behaviour is only what is addressed to this node: in the plan modes the plan it
+asked the planner for itself (at start-up, and again on ~/replan), a plan handed to it on ~/plan, a
+setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
+clients ask the planner for are answers to them, never commands to this controller.
 """
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import problems
 from ..control import settings
 from ..control.supervisor import ControlLoop
-from .configured_node import DEPTH_1, LATCHED, ConfiguredNode
+from ..control.reference import wrap_near
+from .configured_node import DEPTH_1, ConfiguredNode
 from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
@@ -31,8 +37,9 @@ class NMPCNode(ConfiguredNode):
         p = self.p
         self.model = problems.model_of(p)
         self.loop = ControlLoop(self.model, p)
+        self.loop.warm_up()  # the first real step then takes as long as any other
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
-        self.state_problem = 'no /joint_states received yet'
+        self.state_problem = None     # why the latest /joint_states was rejected (a fault: ERROR)
         self.plan_problem = None
         self.last_step_wall = time.monotonic()
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
@@ -45,8 +52,13 @@ class NMPCNode(ConfiguredNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/joint_states', self.on_state, DEPTH_1)
         if self.loop.needs_plan:
-            self.create_subscription(JointTrajectory, p['plan_topic'], self.on_plan, LATCHED)
+            self.create_subscription(JointTrajectory, '~/plan', self.on_plan, 10)
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
+            self.create_service(Trigger, '~/replan', self.on_replan)
+        if self.loop.mode == 'setpoint':
+            self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
+        self.live = {'setpoint': self.loop.set_setpoint,
+                     **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')}}
         self.create_timer(1.0 / p['rate'], self.on_timer)
         self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
         self.create_timer(p['state_timeout'], self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -65,21 +77,52 @@ class NMPCNode(ConfiguredNode):
             self.get_logger().warn(self.state_problem, throttle_duration_sec=1.0)
             return
         self.state = (seconds(msg.header.stamp), x, self.now())
-        self.state_problem = None
         if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
             self.control_step()
 
     def on_plan(self, msg: JointTrajectory):
+        """A plan handed to this controller on ~/plan: followed from now if it starts near the state."""
         if list(msg.joint_names) != list(self.model.joint_names):
             return self._reject_plan(f'joints {list(msg.joint_names)}, expected {list(self.model.joint_names)}')
         try:
             plan = trajectory_arrays(msg)
         except ValueError as e:
             return self._reject_plan(str(e))
+        if len(plan[0]) == 0:
+            return self._reject_plan('no points')
+        if self.state is None:
+            return self._reject_plan('no valid state yet to check where it starts')
+        start = wrap_near(plan[1][0], self.state[1], self.loop.angles)
+        gap = float(np.linalg.norm(start - self.state[1]))
+        if gap > self.p['plan_start_tolerance']:
+            return self._reject_plan(f'it starts {gap:.3g} from the current state (plan_start_tolerance '
+                                     f'{self.p["plan_start_tolerance"]}); ask ~/replan for one from here')
+        self.accept(plan)
+
+    def accept(self, plan):
+        """Follow ``plan`` from the latest state's time, or from the first command when still holding."""
         if self.holding():
             self.pending_plan = plan
         else:
             self.follow(plan, self.state[0] if self.state else 0.0)
+
+    def on_setpoint(self, msg: JointState):
+        try:
+            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+            self.loop.set_setpoint(x)
+        except ValueError as e:
+            return self.get_logger().warn(f'rejected setpoint: {e}', throttle_duration_sec=1.0)
+        self.p['setpoint'] = x.tolist()
+        self.get_logger().info(f'new setpoint {np.round(x, 4).tolist()}')
+
+    def on_replan(self, request, response):
+        if self.state is None:
+            response.success, response.message = False, 'no valid state yet to plan from'
+            return response
+        self.plan_requested_at = None
+        response.success = self.request_plan()
+        response.message = self.plan_problem
+        return response
 
     def follow(self, plan, start: float):
         """Follow ``plan`` (t, x, u) from time ``start`` [s] on, or say why not."""
@@ -94,26 +137,32 @@ class NMPCNode(ConfiguredNode):
         self._publish_diag('ERROR', f'rejected plan: {why}', {})
         self.get_logger().error(f'rejected plan: {why}')
 
-    def request_plan(self):
-        """Ask the planner for a plan from the current state (once per plan_retry while none is there)."""
+    def request_plan(self) -> bool:
+        """Ask the planner for a plan from the current state (at most once per plan_retry); its answer
+        is followed. Returns whether a request went out (else ``plan_problem`` says why)."""
         now = time.monotonic()
         if self.state is None or (self.plan_requested_at and now - self.plan_requested_at < self.p['plan_retry']):
-            return
+            return False
         self.plan_requested_at = now
         if not self.plan_client.service_is_ready():
             self.plan_problem = f'planner service {self.p["plan_service"]} is not available'
-            return
-        self.plan_problem = 'plan requested'
+            return False
+        self.plan_problem = f'plan requested from {self.p["plan_service"]}'
         p = self.p
         req = PlanTrajectory.Request(start=self.state[1].tolist(), goal=p['plan_goal'], horizon=p['plan_horizon'],
-                                     knots=p['plan_knots'], method=p['plan_method'], dense_samples=0)
+                                     knots=p['plan_knots'], method=p['plan_method'], dense_samples=p['plan_samples'],
+                                     robot=p['robot'])
         self.plan_client.call_async(req).add_done_callback(self.on_plan_response)
+        return True
 
     def on_plan_response(self, future):
         res = future.result()
         if not res.success:
-            self.get_logger().error(f'planner refused the start-up plan: {res.message}')
-            self.plan_problem = f'planner: {res.message}'
+            self.get_logger().error(f'planner refused the plan: {res.message}')
+            self.plan_problem = f'planner refused: {res.message}'
+            return
+        self.plan_problem = None
+        self.accept(trajectory_arrays(res.dense_trajectory if res.dense_trajectory.points else res.trajectory))
 
     # -- the loop -------------------------------------------------------------------------------------
     def on_timer(self):
@@ -136,13 +185,16 @@ class NMPCNode(ConfiguredNode):
             self.pending_plan = None
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
-            cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'ERROR', None
+            cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'WAIT', None
             cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
         else:
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
-            reasons = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
-            if cmd.level == 'ERROR' and reasons:
+            reasons = [q for q in (self.state_problem if x is None else None,
+                                   self.plan_problem if waiting_plan else None) if q]
+            if cmd.level in ('WAIT', 'ERROR') and reasons:
                 cmd.message += f' ({"; ".join(reasons)})'
+            if cmd.level == 'WAIT' and any(q.startswith(('rejected', 'planner refused')) for q in reasons):
+                cmd.level = 'ERROR'  # bad input or a refusal is a fault, start-up or not
         self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
         if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
             t, x, u = cmd.prediction
@@ -153,7 +205,9 @@ class NMPCNode(ConfiguredNode):
         self.last_step_stamp = stamp if x is not None else self.last_step_stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
-            if cmd.level == 'WARN':  # (rclpy ties a severity to each logging call site)
+            if cmd.level == 'WAIT':  # (rclpy ties a severity to each logging call site)
+                self.get_logger().info(cmd.message)
+            elif cmd.level == 'WARN':
                 self.get_logger().warn(cmd.message)
             else:
                 self.get_logger().error(cmd.message)

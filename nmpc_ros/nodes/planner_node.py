@@ -1,7 +1,8 @@
 """planner_node: offline trajectory optimization as the ~/plan_trajectory service.
 
-A successful plan is also published on ~/trajectory (transient-local: late subscribers get the last
-plan) and every request's outcome on /diagnostics. The node spins two threads: a solve does not block
+A request is a query: the answer goes back to its caller. A successful plan is also published on
+~/trajectory (transient-local: late subscribers get the last plan) for display (RViz, ros2 topic echo);
+no controller follows that topic. Every request's outcome goes to /diagnostics. The node spins two threads: a solve does not block
 its other callbacks (parameters, graph queries), and requests are solved one at a time in arrival
 order: a request arriving during a solve waits for it to finish.
 """
@@ -36,11 +37,13 @@ class PlannerNode(ConfiguredNode):
             return self._plan(req, res)
 
     def _plan(self, req, res):
+        res.robot = self.p['robot']
         joints = self.planner.model.joint_names
         try:
             plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
                                      knots=req.knots or None, method=req.method or None,
-                                     dense_samples=req.dense_samples)
+                                     dense_samples=req.dense_samples, free_final_time=True if req.free_final_time else None,
+                                     robot=req.robot)
         except planner.PlanRequestError as e:
             return self._refuse(res, f'invalid request: {e}')
         except Exception as e:  # a solver crash must not take the node down
@@ -56,8 +59,8 @@ class PlannerNode(ConfiguredNode):
             published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
             self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
         self._report('OK' if plan.success else 'ERROR', plan.message,
-                     {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon': f'{tr.T:.4f}', 'cost': tr.cost,
-                      'solve_time': f'{tr.solve_time:.4f}', 'iterations': tr.iterations})
+                     {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
+                      'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
         return res
 
     def _refuse(self, res, message):

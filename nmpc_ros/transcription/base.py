@@ -64,7 +64,8 @@ class Transcription:
     """An OCP transcribed on N intervals of equal length h = T/N.
 
     After construction: ``nlp`` = {'x': w, 'p': p, 'f': J, 'g': g} with bounds ``lbw``, ``ubw``, ``lbg``,
-    ``ubg`` and per-row ``equality`` flags. p = [x0 (nx); T (1, ignored when T is free); r_0..r_N].
+    ``ubg`` and per-row ``equality`` flags. p = [x0 (nx); T (1, ignored when T is free); r_0..r_N; the
+    OCP's cost weights (if it has ocp.Weights)].
     Variables and constraints are laid out stage by stage (x_0, u_0, ..., x_N), as structure-exploiting
     solvers (fatrop) need.
     """
@@ -92,7 +93,7 @@ class Transcription:
         self.terminal_rows = slice(start, start + (m.nx if ocp.terminal_constraint else 0))
 
         w = ca.vertcat(*[v.sym for v in self._vars])
-        p = ca.vertcat(self.p_x0, self.p_T, *self.p_r)
+        p = ca.vertcat(self.p_x0, self.p_T, *self.p_r, *([ocp.weights.sym] if ocp.weights else []))
         g = ca.vertcat(*[c.expr for c in self._g]) if self._g else ca.SX(0, 1)
         self.nlp = {'x': w, 'p': p, 'f': self.J, 'g': g}
         self.lbw = np.concatenate([v.lb for v in self._vars])
@@ -179,11 +180,14 @@ class Transcription:
         raise NotImplementedError
 
     # -- using the NLP --------------------------------------------------------------------------------
-    def parameters(self, x0, T, reference) -> np.ndarray:
-        """p for initial state x0 (nx,), horizon T [s] (ignored when free) and reference (nr,) or (N+1, nr)."""
+    def parameters(self, x0, T, reference, weights=None) -> np.ndarray:
+        """p for initial state x0 (nx,), horizon T [s] (ignored when free), reference (nr,) or (N+1, nr)
+        and the cost weights (None: the OCP's current ``weights.values``)."""
         r = np.broadcast_to(np.asarray(reference, float).reshape(-1, self.ocp.nr) if self.ocp.nr else
                             np.zeros((1, 0)), (self.N + 1, self.ocp.nr))
-        return np.concatenate([np.asarray(x0, float).reshape(-1), [0.0 if T is None else float(T)], r.ravel()])
+        w = self.ocp.weights
+        w = np.zeros(0) if w is None else (w.values if weights is None else np.asarray(weights, float))
+        return np.concatenate([np.asarray(x0, float).reshape(-1), [0.0 if T is None else float(T)], r.ravel(), w])
 
     def initial_guess(self, t, x, u, T) -> np.ndarray:
         """w interpolated linearly from a trajectory guess: times t (M,), states x (M, nx), controls

@@ -1,0 +1,16 @@
+"""Rate limits for repeated warnings, one per kind: a burst of one kind never hides another kind."""
+import time
+
+
+class Throttle:
+    """``ready(kind)`` is True at most once per ``period`` s (steady clock) for each kind."""
+
+    def __init__(self, period: float = 1.0, clock=time.monotonic):
+        self.period, self.clock, self.last = period, clock, {}
+
+    def ready(self, kind: str) -> bool:
+        now = self.clock()
+        if now - self.last.get(kind, -float('inf')) < self.period:
+            return False
+        self.last[kind] = now
+        return True
