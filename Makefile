@@ -39,14 +39,20 @@ $(VENV)/.interfaces: $(VENV)/.deps nmpc_interfaces/CMakeLists.txt nmpc_interface
 	cmake --install build/nmpc_interfaces >> build/nmpc_interfaces.log 2>&1 || (cat build/nmpc_interfaces.log; exit 1)
 	touch $@
 
-# A regular (not editable) install, like colcon's: scripts in .venv/bin, config and launch files in
-# .venv/share/nmpc_ros. Re-installed whenever a source file changes (about 8 s).
+# A regular (not editable) install, like colcon's: config and launch files in .venv/share/nmpc_ros, the
+# console scripts in .venv/bin and, where `ros2 run` and `ros2 launch` look (<prefix>/lib/<package>, which a
+# wheel install cannot target), as links to them: one per console script the installed package declares.
+# Re-installed whenever a source file changes (about 8 s).
 SOURCES := $(shell find nmpc_ros sim_node config launch -type f -not -path '*__pycache__*' 2>/dev/null)
 
 $(VENV)/.package: $(VENV)/.interfaces setup.py setup.cfg package.xml resource/nmpc_ros $(SOURCES)
 	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
 	$(PIP) install --quiet --no-deps --no-build-isolation .
 	rm -rf build/lib build/bdist.* nmpc_ros.egg-info
+	rm -rf $(VENV)/lib/nmpc_ros && mkdir -p $(VENV)/lib/nmpc_ros
+	for exe in $$($(PY) -c "from importlib.metadata import distribution as d; \
+	    print(*sorted(p.name for p in d('nmpc_ros').entry_points if p.group == 'console_scripts'))"); do \
+	  test -x $(VENV)/bin/$$exe && ln -s ../../bin/$$exe $(VENV)/lib/nmpc_ros/$$exe || exit 1; done
 	touch $@
 
 # The default robot's controller uses JIT-compiled solvers: compile them now (about 30 s, cached under

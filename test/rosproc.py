@@ -14,8 +14,10 @@ import time
 from pathlib import Path
 
 import rclpy
+from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python as parameter_value_from
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -268,3 +270,9 @@ class RosClient:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+    def parameters(self, node, names, timeout=10.0) -> dict:
+        """{name: value} of the running node ``node``'s parameters, read through its get_parameters service."""
+        response = self.call(GetParameters, f'/{node}/get_parameters', GetParameters.Request(names=list(names)),
+                             timeout)
+        return dict(zip(names, (parameter_value_from(v) for v in response.values)))
