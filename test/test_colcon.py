@@ -1,7 +1,13 @@
 """colcon builds nmpc_ros and nmpc_interfaces into a temporary workspace, with the layout ``ros2 run`` uses;
 the installed sim_node starts from there and publishes /joint_states.
+
+A plain ``colcon build`` cannot find nmpc_interfaces (colcon does not look inside a package's folder, and
+nmpc_ros' files must stay at the repository's top), so it must fail loudly with the command that works;
+the workspace is then built with exactly that command. The two builds take about a minute.
 """
 import os
+import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -16,19 +22,30 @@ COPY_IGNORE = shutil.ignore_patterns('.venv', '.git', 'build', 'install', 'log',
                                      '.pytest_cache')
 
 
+def colcon(ws, args, env):
+    """``colcon <args>`` run in the workspace ``ws`` (its own logs and settings) with the venv's CMake prefix."""
+    argv = [BIN / 'colcon', '--log-base', ws / 'log'] + list(args) + [
+        '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF']
+    env = dict(env, CMAKE_PREFIX_PATH=sys.prefix, COLCON_HOME=str(ws / 'colcon_home'))
+    return run([str(a) for a in argv], timeout=600.0, cwd=ws, env=env)
+
+
 @pytest.fixture(scope='module')
 def workspace(tmp_path_factory):
-    """(workspace folder, build seconds) after ``colcon build`` of a copy of this repository."""
+    """(workspace folder, build seconds) after the build the plain ``colcon build`` asks for."""
     ws = tmp_path_factory.mktemp('colcon_ws')
-    src = ws / 'src' / 'nmpc_ros'
-    shutil.copytree(REPO, src, ignore=COPY_IGNORE)
-    # nmpc_interfaces sits inside the nmpc_ros package folder, where colcon does not crawl: pass both paths.
-    argv = [BIN / 'colcon', '--log-base', ws / 'log', 'build', '--paths', src, src / 'nmpc_interfaces',
-            '--build-base', ws / 'build', '--install-base', ws / 'install',
-            '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF']
-    env = dict(os.environ, CMAKE_PREFIX_PATH=sys.prefix, COLCON_HOME=str(ws / 'colcon_home'))
+    shutil.copytree(REPO, ws / 'src' / 'nmpc_ros', ignore=COPY_IGNORE)
+    # A ROS install where nmpc_interfaces was never built: the venv's copy out of the ament index (building
+    # nmpc_ros does not need the index otherwise).
+    env = {k: v for k, v in os.environ.items() if k != 'AMENT_PREFIX_PATH'}
+    plain = colcon(ws, ['build'], env)
+    output = plain.stdout + plain.stderr
+    assert plain.returncode != 0, output[-5000:]
+    fix = re.search(r'nmpc_ros needs nmpc_interfaces.*\n\s+(colcon build --base-paths [^\n]+)', output)
+    assert fix, output[-5000:]
+    shutil.rmtree(ws / 'build'), shutil.rmtree(ws / 'install')
     start = time.monotonic()
-    result = run([str(a) for a in argv], timeout=600.0, cwd=ws, env=env)
+    result = colcon(ws, shlex.split(fix.group(1))[1:], os.environ)  # the ROS install (the venv) on the index again
     assert result.returncode == 0, (result.stdout + result.stderr)[-5000:]
     return ws, time.monotonic() - start
 
