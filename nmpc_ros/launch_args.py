@@ -16,13 +16,20 @@ NODES = ('sim_node', 'planner_node', 'nmpc_node')   # executables in lib/nmpc_ro
 ARGUMENTS = (
     ('robot', 'cartpole', 'config/<robot>.yaml to use'),
     ('mode', '', "nmpc_node mode: setpoint, track, tvlqr, open_loop ('' = the config's)"),
+    ('use_sim_time', 'true', "planner_node and nmpc_node run on sim_node's /clock (true) or wall time (false)"),
 )
+SIM_TIME_NODES = ('planner_node', 'nmpc_node')   # sim_node is the clock itself
 
 
 def overrides(arguments: dict) -> dict:
     """{node: {parameter: value}} that the launch arguments (name -> text) set beyond the robot's file."""
-    mode = arguments.get('mode', '')
-    return {'nmpc_node': {'mode': mode}} if mode else {}
+    sim_time = arguments.get('use_sim_time') or ARGUMENTS[2][1]
+    if sim_time not in ('true', 'false'):
+        raise config.ParameterError(f'use_sim_time: must be true or false, got {sim_time!r}')
+    out = {n: {'use_sim_time': sim_time == 'true'} for n in SIM_TIME_NODES}
+    if arguments.get('mode'):
+        out['nmpc_node']['mode'] = arguments['mode']
+    return out
 
 
 def node_file(node: str, values: dict) -> str:

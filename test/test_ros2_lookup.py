@@ -17,6 +17,7 @@ from importlib.metadata import distribution
 from pathlib import Path
 
 import pytest
+import yaml
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -112,19 +113,29 @@ def test_ros2_launch_finds_the_launch_file():
     assert path.parent == Path(sys.prefix) / 'share' / PACKAGE / 'launch'
 
 
+def argument_files(nodes: list) -> dict:
+    """{node name: the parameters its files after the robot's give it}."""
+    return {n['name']: {k: v for f in n['parameters'][1:] for k, v in
+                        yaml.safe_load(Path(f).read_text())[n['name']]['ros__parameters'].items()} for n in nodes}
+
+
 def test_launch_file_describes_the_configured_nodes_with_the_argument_files_last():
     default = launch_file_nodes({})
     assert [n['name'] for n in default] == ['sim_node', 'planner_node', 'nmpc_node']
     robot_file = str(config.robot_file('cartpole'))
-    assert [(n['package'], n['parameters']) for n in default] == [(PACKAGE, [robot_file])] * 3
-    track = launch_file_nodes({'mode': 'track'})
-    assert [n['parameters'][0] for n in track] == [robot_file] * 3
-    assert Path(track[2]['parameters'][1]).read_text().split() == ['nmpc_node:', 'ros__parameters:', 'mode:', 'track']
+    assert all(n['package'] == PACKAGE and n['parameters'][0] == robot_file for n in default)
+    assert argument_files(default) == {'sim_node': {}, 'planner_node': {'use_sim_time': True},
+                                       'nmpc_node': {'use_sim_time': True}}
+    assert argument_files(launch_file_nodes({'mode': 'track', 'use_sim_time': 'false'})) == {
+        'sim_node': {}, 'planner_node': {'use_sim_time': False}, 'nmpc_node': {'use_sim_time': False, 'mode': 'track'}}
     assert [n['name'] for n in launch_file_nodes({'robot': 'pendulum'})] == ['sim_node', 'planner_node']
+    with pytest.raises(config.ParameterError, match='use_sim_time: must be true or false'):
+        launch_file_nodes({'use_sim_time': 'yes'})
 
 
 def test_every_launch_argument_takes_effect_in_the_running_node(ros, spawn):
-    """robot:=pendulum and mode:=track, read back from sim_node and nmpc_node started as launch_ros would."""
+    """robot:=pendulum, mode:=track and use_sim_time (default true), read back from sim_node and nmpc_node
+    started as launch_ros would."""
     sim = next(n for n in launch_file_nodes({'robot': 'pendulum'}) if n['name'] == 'sim_node')
     spawn(launch_ros_argv(sim))
     ros.messages(JointState, '/joint_states', 1, timeout=30.0)
@@ -132,4 +143,5 @@ def test_every_launch_argument_takes_effect_in_the_running_node(ros, spawn):
     nmpc = next(n for n in launch_file_nodes({'mode': 'track'}) if n['name'] == 'nmpc_node')
     spawn(launch_ros_argv(nmpc))
     ros.messages(Float64MultiArray, '/effort_controller/commands', 1, timeout=30.0)
-    assert ros.parameters('nmpc_node', ['mode', 'rate']) == {'mode': 'track', 'rate': 50.0}
+    assert ros.parameters('nmpc_node', ['mode', 'use_sim_time', 'rate']) == \
+        {'mode': 'track', 'use_sim_time': True, 'rate': 50.0}

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .. import config, problems
+from .. import config, launch_args, problems
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
 from . import processes
@@ -82,6 +82,9 @@ def run(args) -> int:
     nodes = args.nodes or configured_nodes(path)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, settings) if recording else None  # bad settings fail before starting
+    if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
+        for node in launch_args.SIM_TIME_NODES:
+            settings.setdefault(node, {}).setdefault('use_sim_time', 'true')
     with processes.stop_signals() as stop:
         recorder, procs = None, []
         try:

@@ -1,0 +1,41 @@
+"""One clock on every topic: with the simulator running, planner_node's ~/trajectory and every node's
+/diagnostics carry sim time (the node clock under use_sim_time), like /joint_states and /clock.
+
+Runs ``nmpc-ros launch --mode track`` for a few seconds (about 15 s in all).
+"""
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory
+
+from nmpc_ros.nodes.messages import seconds
+from rosproc import cli
+
+
+def test_trajectory_and_diagnostics_carry_sim_time(ros, spawn, tmp_path):
+    clock, got = [0.0], []   # got: (node, stamp [s], the latest /clock [s] when it arrived)
+
+    def keep(node_of):
+        return lambda msg: got.append((node_of(msg), seconds(msg.header.stamp), clock[-1]))
+
+    subs = [ros.node.create_subscription(Clock, '/clock', lambda m: clock.append(seconds(m.clock)), 10),
+            ros.node.create_subscription(JointTrajectory, '/planner_node/trajectory', keep(lambda m: 'plan'), 10),
+            ros.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                         keep(lambda m: m.status[0].name.split(':')[0]), 10)]
+    try:
+        launcher = spawn(cli('launch', '--mode', 'track', '--duration', '8', '--out', tmp_path))
+        def counts():   # messages with a sim-time stamp, per source
+            return {n: sum(1 for g in got if g[0] == n and g[1] > 0) for n in ('plan', 'planner_node', 'nmpc_node')}
+        assert ros.spin_until(lambda: min(counts().values()) >= 1 and counts()['nmpc_node'] >= 5, 60.0), \
+            (counts(), launcher.output)
+    finally:
+        for sub in subs:
+            ros.node.destroy_subscription(sub)
+    # Sim time starts at 0 with the launch (wall-clock stamps would be ~1.7e9 s); each stamp is at most
+    # the sim time heard when it arrived (plus one /clock tick), and not far behind it. Stamp 0 is ROS time
+    # before a node's first /clock: allowed only until that node's first stamped message.
+    for source in ('plan', 'planner_node', 'nmpc_node'):
+        stamps = [g[1:] for g in got if g[0] == source]
+        first = next(k for k, (stamp, _) in enumerate(stamps) if stamp > 0)
+        assert all(stamp == 0.0 for stamp, _ in stamps[:first]), (source, stamps)
+        late = [(stamp, heard) for stamp, heard in stamps[first:] if not stamp <= heard + 0.01 or heard - stamp > 1.5]
+        assert not late, (source, late)
