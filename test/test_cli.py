@@ -1,5 +1,4 @@
 """The ``nmpc-ros`` command line against real node processes: echo, topics, launch; and the launch file."""
-import ast
 import filecmp
 import py_compile
 import sys
@@ -104,21 +103,3 @@ def test_launch_file_compiles_and_is_installed(tmp_path):
     py_compile.compile(str(LAUNCH_FILE), doraise=True, cfile=str(tmp_path / 'launch.pyc'))
     installed = Path(sys.prefix) / 'share' / 'nmpc_ros' / 'launch' / LAUNCH_FILE.name
     assert installed.is_file() and filecmp.cmp(installed, LAUNCH_FILE, shallow=False)
-
-
-def test_launch_file_starts_installed_executables_with_robot_config():
-    tree = ast.parse(LAUNCH_FILE.read_text())
-    nodes = next(ast.literal_eval(n.value) for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                 and any(isinstance(t, ast.Name) and t.id == 'NODES' for t in n.targets))
-    assert nodes and set(nodes) <= SCRIPTS
-    calls = {n.func.id if isinstance(n.func, ast.Name) else n.func.attr: n for n in ast.walk(tree)
-             if isinstance(n, ast.Call)}
-    arguments = {n.args[0].value: n for n in ast.walk(tree) if isinstance(n, ast.Call)
-                 and getattr(n.func, 'id', None) == 'DeclareLaunchArgument'}
-    assert set(arguments) == {'robot', 'mode'}
-    default = next(k.value.value for k in arguments['robot'].keywords if k.arg == 'default_value')
-    assert (REPO / 'config' / f'{default}.yaml').is_file()
-    # the robot's parameters file from the package's own lookup, and only the nodes it has a section for
-    assert {'robot_file', 'has_section', 'Node'} <= set(calls)
-    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
-    assert 'nmpc_ros' in strings

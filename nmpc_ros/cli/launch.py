@@ -14,7 +14,7 @@ import yaml
 from .. import config, launch_args, problems
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
-from . import processes
+from . import bag, processes
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
@@ -42,6 +42,7 @@ def add_parser(sub):
     p.add_argument('--out', default='out', help='folder for the plot (default ./out)')
     p.add_argument('--summary', metavar='FILE', help='also write the summary as JSON')
     p.add_argument('--video', metavar='FILE', help='render the run to a GIF (needs MUJOCO_GL=egl and libEGL)')
+    p.add_argument('--bag', metavar='DIR', help='record every topic to a new rosbag2 folder (MCAP storage)')
     p.set_defaults(run=run)
 
 
@@ -85,7 +86,7 @@ def run(args) -> int:
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
         for node in launch_args.SIM_TIME_NODES:
             settings.setdefault(node, {}).setdefault('use_sim_time', 'true')
-    with processes.stop_signals() as stop:
+    with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:
             if recording:
