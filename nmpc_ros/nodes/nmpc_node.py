@@ -17,11 +17,13 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
-from .. import problems
+from .. import config, problems
 from ..control import settings
 from ..control.supervisor import ControlLoop
 from .configured_node import DEPTH_1, LATCHED, ConfiguredNode
+from .markers import Markers
 from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
@@ -42,6 +44,8 @@ class NMPCNode(ConfiguredNode):
 
         self.cmd_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', DEPTH_1)
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
+        self.markers = Markers(config.resolve(p['mjcf']))
+        self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, '/joint_states', self.on_state, DEPTH_1)
         if self.loop.needs_plan:
@@ -147,6 +151,9 @@ class NMPCNode(ConfiguredNode):
         if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
             t, x, u = cmd.prediction
             self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
+        if cmd.prediction is not None and self.marker_pub.get_subscription_count() > 0:
+            plan_x = self.loop.plan.x if self.loop.plan is not None else None
+            self.marker_pub.publish(self.markers.msg(time_msg(stamp), cmd.prediction[1], plan_x))
         if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock = time.monotonic(), now
