@@ -1,9 +1,11 @@
 """The MJCF models in MuJoCo agree with their equations of motion under the same control sequence.
 
 The cart-pole is checked against the textbook equations (Kelly 2017, point-mass pole) fed with the
-textbook numbers, so the check does not depend on what nmpc_ros reads from the MJCF file. The other
+textbook numbers, so the check does not depend on what nmpc_ros reads from the MJCF file; the equations
+describe the free slider, so the check runs on the MJCF without its end stops. The other
 robots are checked against the CasADi models that nmpc_ros.models builds from their MJCF files.
 """
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import casadi as ca
@@ -62,10 +64,19 @@ def numeric(expr_of) -> callable:
     return lambda xv, uv: np.asarray(fn(xv, uv)).reshape(-1)
 
 
-def test_mjcf_cartpole_matches_kelly_equations(record_property):
+def free_slider(tmp_path) -> Path:
+    """config/models/cartpole.xml without the slider's end stops, which the textbook equations leave out."""
+    tree = ET.parse(MODELS / 'cartpole.xml')
+    slider = tree.find(".//joint[@name='slider']")
+    assert slider.attrib.pop('range') and slider.attrib.pop('limited') == 'true'
+    tree.write(tmp_path / 'cartpole_free.xml')
+    return tmp_path / 'cartpole_free.xml'
+
+
+def test_mjcf_cartpole_matches_kelly_equations(tmp_path, record_property):
     f = numeric(lambda x, u: cartpole.dynamics(x, u, **TEXTBOOK))
     us = controls([-15.0], [15.0])
-    errors = [max_deviation(MODELS / 'cartpole.xml', f, x0, us) for x0 in CARTPOLE_STARTS]
+    errors = [max_deviation(free_slider(tmp_path), f, x0, us) for x0 in CARTPOLE_STARTS]
     figure = (f'cart-pole MJCF vs Kelly (2017) equations, {len(CARTPOLE_STARTS)} starts, {DURATION:g} s: '
               f'max |state error| {max(errors):.2e} (per start {", ".join(f"{e:.1e}" for e in errors)}; '
               f'tolerance {CARTPOLE_TOL:g})')
@@ -73,7 +84,7 @@ def test_mjcf_cartpole_matches_kelly_equations(record_property):
     record_property('figure', figure)
     assert max(errors) < CARTPOLE_TOL
     # The comparison must see motion to mean anything: the controls move the cart by far more than the tolerance.
-    assert max_deviation(MODELS / 'cartpole.xml', lambda x, u: np.zeros(4), CARTPOLE_STARTS[0], us) > 100 * CARTPOLE_TOL
+    assert max_deviation(free_slider(tmp_path), lambda x, u: np.zeros(4), CARTPOLE_STARTS[0], us) > 100 * CARTPOLE_TOL
 
 
 def test_cartpole_model_reads_reference_numbers_from_mjcf():

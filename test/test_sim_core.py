@@ -172,3 +172,16 @@ def test_pacer_factor_zero_runs_as_fast_as_possible():
     assert time.monotonic() - start < 0.5
     with pytest.raises(ValueError):
         Pacer(-1.0)
+
+
+def test_cart_stops_at_the_end_of_the_rail():
+    """The slider's end stops (range +-2.2 m): a cart started at 3 m/s with nothing commanded would be ~7 m
+    out after 3 s on a free slider; it reaches the stop and goes no further (the swinging pole may then
+    pull it back: a stop only pushes)."""
+    for v in (3.0, -3.0):
+        sim = cartpole(initial_qvel=[v, 0.0])
+        reach = 0.0
+        for _ in range(300):
+            sim.step(10)
+            reach = max(reach, np.sign(v) * sim.state().position[0])
+        assert 2.19 < reach < 2.23, reach

@@ -1,4 +1,5 @@
-<!-- Reference cart-pole (Kelly 2017): cart 1.0 kg on a frictionless slider, pole a 0.3 kg point mass
+<!-- Reference cart-pole (Kelly 2017): cart 1.0 kg on a frictionless slider with end stops at +-2.2 m (the
+     rail's ends, a little beyond the controllers' |x| <= 2 m), pole a 0.3 kg point mass
      at 0.5 m on a massless rod, force actuator limited to +-20 N. theta = 0 hangs down; positive theta
      swings the pole towards +x (hinge axis -y). The CasADi model reads these numbers from this file. -->
 <mujoco model="cartpole">
@@ -12,7 +13,7 @@
     <geom name="rail" type="capsule" fromto="-2.2 0 0 2.2 0 0" size="0.01" rgba="0.3 0.3 0.3 1" contype="0" conaffinity="0"/>
     <camera name="side" pos="0 -3.2 0.2" xyaxes="1 0 0 0 0 1"/>
     <body name="cart">
-      <joint name="slider" type="slide" axis="1 0 0"/>
+      <joint name="slider" type="slide" axis="1 0 0" limited="true" range="-2.2 2.2"/>
       <inertial pos="0 0 0" mass="1.0" diaginertia="1e-3 1e-3 1e-3"/>
       <geom type="box" size="0.12 0.06 0.05" rgba="0.2 0.4 0.8 1" contype="0" conaffinity="0"/>
       <body name="pole">
