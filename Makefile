@@ -30,7 +30,7 @@ $(VENV)/.deps: requirements.txt constraints.txt
 	$(PIP) install --quiet -r requirements.txt -c constraints.txt
 	touch $@
 
-$(VENV)/.interfaces: $(VENV)/.deps nmpc_interfaces/CMakeLists.txt nmpc_interfaces/package.xml $(wildcard nmpc_interfaces/srv/*.srv)
+$(VENV)/.interfaces: $(VENV)/.deps nmpc_interfaces/CMakeLists.txt nmpc_interfaces/package.xml $(wildcard nmpc_interfaces/srv/*.srv nmpc_interfaces/action/*.action)
 	mkdir -p build
 	CMAKE_PREFIX_PATH=$(PREFIX) cmake -S nmpc_interfaces -B build/nmpc_interfaces \
 	    -DCMAKE_INSTALL_PREFIX=$(PREFIX) -DPython3_EXECUTABLE=$(PREFIX)/bin/python -DBUILD_TESTING=OFF > build/nmpc_interfaces.log 2>&1 \

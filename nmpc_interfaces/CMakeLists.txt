@@ -4,10 +4,12 @@ project(nmpc_interfaces)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanTrajectory.srv"
-  DEPENDENCIES trajectory_msgs
+  "action/PlanTrajectory.action"
+  DEPENDENCIES trajectory_msgs action_msgs
 )
 
 # The PyPI ROS wheels export include paths of the machine that built them

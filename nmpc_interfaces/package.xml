@@ -3,7 +3,7 @@
 <package format="3">
   <name>nmpc_interfaces</name>
   <version>0.1.0</version>
-  <description>Service definitions of nmpc_ros (trajectory planning requests).</description>
+  <description>Service and action definitions of nmpc_ros (trajectory planning requests).</description>
   <maintainer email="maintainers@nmpc-ros.dev">nmpc_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from . import config, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of
+from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
@@ -94,11 +95,15 @@ class Planner:
                                      T_bounds=p['time_bounds'] if free_time else (0.0, np.inf))
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
                                       degree=p['radau_degree'])
-            self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p))
+            self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p),
+                                           progress=p['solver'] in SOLVERS_WITH_PROGRESS)
         return self._solvers[key]
 
-    def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0) -> Plan:
+    def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0,
+             listener=None) -> Plan:
         """Solve one request; None (or empty) takes the configured default. horizon 0 = free final time.
+        listener(iteration, objective, violation, elapsed) -> stop: per-iteration progress (ipopt, sqpmethod;
+        with other solvers it is not called); True stops the solve.
 
         Raises PlanRequestError for a malformed request; a solver failure is a Plan with success False.
         """
@@ -127,7 +132,8 @@ class Planner:
         T_guess = float(np.mean(p['time_bounds'])) if free else horizon
         traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
                             goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
-                            guess=self._guess(start, goal, T_guess, solver.transcription.ocp))
+                            guess=self._guess(start, goal, T_guess, solver.transcription.ocp),
+                            listener=listener if solver.progress is not None else None)
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')

@@ -19,6 +19,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .progress import SOLVERS as SOLVERS_WITH_PROGRESS, Progress
 from .trajectory import Trajectory
 from .transcription import MultipleShooting
 
@@ -41,8 +42,9 @@ def merge(base: dict, over: dict) -> dict:
     return out
 
 
-def build(transcription, solver: str = 'ipopt', options: dict = None) -> ca.Function:
-    """A CasADi nlpsol for ``transcription.nlp`` with ``options`` over the backend's defaults."""
+def build(transcription, solver: str = 'ipopt', options: dict = None, callback=None) -> ca.Function:
+    """A CasADi nlpsol for ``transcription.nlp`` with ``options`` over the backend's defaults; ``callback``:
+    its iteration_callback (progress.Progress; not with jit)."""
     if solver not in DEFAULTS:
         raise ValueError(f'unknown solver {solver!r}; known: {", ".join(SOLVERS)}')
     if solver == 'fatrop' and not (isinstance(transcription, MultipleShooting) and not transcription.ocp.free_time):
@@ -52,7 +54,11 @@ def build(transcription, solver: str = 'ipopt', options: dict = None) -> ca.Func
         opts['equality'] = transcription.equality
     name = f'{transcription.name}_{solver}'
     if opts.get('jit'):
+        if callback is not None:
+            raise ValueError('an iteration callback cannot be compiled into a jit solver')
         return compiled(name, solver, transcription.nlp, opts)
+    if callback is not None:
+        opts['iteration_callback'] = callback
     return ca.nlpsol(name, solver, transcription.nlp, opts)
 
 
@@ -87,17 +93,26 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
 class OCPSolver:
     """A transcription with its built solver: ``solve`` takes the per-solve data and returns a Trajectory."""
 
-    def __init__(self, transcription, solver: str = 'ipopt', options: dict = None):
+    def __init__(self, transcription, solver: str = 'ipopt', options: dict = None, progress: bool = False):
+        """progress: report each iteration to solve()'s listener (ipopt, sqpmethod; not with jit)."""
         self.transcription = transcription
-        self.solver = build(transcription, solver, options)
+        if progress and solver not in SOLVERS_WITH_PROGRESS:
+            raise ValueError(f'{solver} reports no iterations; progress needs {" or ".join(SOLVERS_WITH_PROGRESS)}')
+        nlp = transcription.nlp
+        self.progress = Progress(f'{transcription.name}_progress', nlp['x'].numel(), nlp['g'].numel()) \
+            if progress else None
+        self.solver = build(transcription, solver, options, self.progress)
 
-    def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None) -> Trajectory:
+    def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
+              listener=None) -> Trajectory:
         """Solve from initial state x0 (nx,).
 
         T: horizon [s] when fixed (ignored when free). goal_lb/goal_ub (nx,): bounds on x(T) when the OCP
         has a terminal constraint (+-inf frees a component). reference: (nr,) or (N+1, nr).
         guess: (t, x, u, T) to interpolate the initial point from; warm: a previous Trajectory whose
         primal and dual solution start this one (same transcription), taking precedence over guess.
+        listener(iteration, objective, violation, elapsed) -> stop: called once per iteration (needs a solver
+        built with progress); returning True stops the solve (success False).
         """
         tr = self.transcription
         ocp = tr.ocp
@@ -111,6 +126,10 @@ class OCPSolver:
             args.update(x0=warm.w, lam_x0=warm.lam_x, lam_g0=warm.lam_g)
         elif guess is not None:
             args['x0'] = tr.initial_guess(*guess)
+        if self.progress is not None:
+            self.progress.start(lbg, ubg, listener)
+        elif listener is not None:
+            raise ValueError('this solver was built without progress reports')
         start = time.perf_counter()
         sol = self.solver(**args)
         elapsed = time.perf_counter() - start

@@ -1,15 +1,20 @@
-"""planner_node: offline trajectory optimization as the ~/plan_trajectory service.
+"""planner_node: offline trajectory optimization as the ~/plan_trajectory service and action.
 
-A successful plan is also published on ~/trajectory (transient-local: late subscribers get the last
-plan) and every request's outcome on /diagnostics. The node spins two threads: a solve does not block
-its other callbacks (parameters, graph queries), and requests are solved one at a time in arrival
-order: a request arriving during a solve waits for it to finish.
+The action (nmpc_interfaces/action/PlanTrajectory) takes the service's request as its goal, sends one
+feedback per solver iteration (ipopt, sqpmethod), stops the solve when the goal is cancelled, and
+returns the service's response as its result. A successful plan is also published on ~/trajectory
+(transient-local: late subscribers get the last plan) and every request's outcome on /diagnostics. The
+node spins two threads: a solve does not block its other callbacks (parameters, graph queries, cancel
+requests), and requests are solved one at a time in arrival order: a request arriving during a solve
+waits for it to finish.
 """
 import threading
 import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.action import PlanTrajectory as PlanTrajectoryAction
 from nmpc_interfaces.srv import PlanTrajectory
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from trajectory_msgs.msg import JointTrajectory
 
@@ -28,6 +33,9 @@ class PlannerNode(ConfiguredNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.solving = threading.Lock()
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
+        self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
+                                   cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                   callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f'planning for {p["robot"]} ({", ".join(self.planner.model.state_names)}); '
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
 
@@ -35,12 +43,31 @@ class PlannerNode(ConfiguredNode):
         with self.solving:
             return self._plan(req, res)
 
-    def _plan(self, req, res):
+    def on_goal(self, goal):
+        """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
+        def feedback(iteration, objective, violation, elapsed):
+            goal.publish_feedback(PlanTrajectoryAction.Feedback(
+                iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
+            return goal.is_cancel_requested
+
+        with self.solving:
+            res = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
+        if goal.is_cancel_requested:
+            res.success, res.message = False, f'cancelled after {res.iterations} iterations'
+            goal.canceled()
+        elif res.success:
+            goal.succeed()
+        else:
+            goal.abort()
+        return res
+
+    def _plan(self, req, res, listener=None):
+        """Fill ``res`` (the service response or the action result: same fields) for request ``req``."""
         joints = self.planner.model.joint_names
         try:
             plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
                                      knots=req.knots or None, method=req.method or None,
-                                     dense_samples=req.dense_samples)
+                                     dense_samples=req.dense_samples, listener=listener)
         except planner.PlanRequestError as e:
             return self._refuse(res, f'invalid request: {e}')
         except Exception as e:  # a solver crash must not take the node down
