@@ -3,7 +3,7 @@ the installed sim_node starts from there and publishes /joint_states.
 
 A plain ``colcon build`` cannot find nmpc_interfaces (colcon does not look inside a package's folder, and
 nmpc_ros' files must stay at the repository's top), so it must fail loudly with the command that works;
-the workspace is then built with exactly that command. The two builds take about a minute.
+the workspace is then built with exactly that command. The two builds take 20-75 s (machine load).
 """
 import os
 import re
