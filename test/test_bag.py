@@ -30,6 +30,7 @@ def test_launch_records_every_topic_to_a_bag_others_can_read(tmp_path):
     with Reader(folder) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
         assert {t: types.get(t) for t in EXPECTED} == EXPECTED, types
+        assert not [t for t in types if '/_' in t]   # hidden topics (the planner action's) left out, as ros2 bag does
         read = Counter(c.topic for c, _, _ in reader.messages())
         listed = {c.topic: c.msgcount for c in reader.connections}
         states = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages()

@@ -1,9 +1,10 @@
 """One clock on every topic: with the simulator running, planner_node's ~/trajectory and every node's
 /diagnostics carry sim time (the node clock under use_sim_time), like /joint_states and /clock.
 
-Runs ``nmpc-ros launch --mode track`` for a few seconds (about 15 s in all).
+Runs ``nmpc-ros launch`` (setpoint mode) and asks the planner for plans meanwhile (about 15 s in all).
 """
 from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.srv import PlanTrajectory
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory
 
@@ -21,13 +22,20 @@ def test_trajectory_and_diagnostics_carry_sim_time(ros, spawn, tmp_path):
             ros.node.create_subscription(JointTrajectory, '/planner_node/trajectory', keep(lambda m: 'plan'), 10),
             ros.node.create_subscription(DiagnosticArray, '/diagnostics',
                                          keep(lambda m: m.status[0].name.split(':')[0]), 10)]
+    client = ros.node.create_client(PlanTrajectory, '/planner_node/plan_trajectory')
     try:
-        launcher = spawn(cli('launch', '--mode', 'track', '--duration', '8', '--out', tmp_path))
+        launcher = spawn(cli('launch', '--duration', '30', '--out', tmp_path))
+
         def counts():   # messages with a sim-time stamp, per source
             return {n: sum(1 for g in got if g[0] == n and g[1] > 0) for n in ('plan', 'planner_node', 'nmpc_node')}
-        assert ros.spin_until(lambda: min(counts().values()) >= 1 and counts()['nmpc_node'] >= 5, 60.0), \
+        assert ros.spin_until(lambda: counts()['nmpc_node'] >= 5, 60.0), (counts(), launcher.output)
+        # A plan request each second until the planner's answer carries its sim-time clock (its first
+        # /clock may come late on a loaded machine: until then ROS time is 0).
+        assert ros.spin_until(lambda: min(counts().values()) >= 1, 30.0, period=1.0, every=lambda: client.call_async(
+            PlanTrajectory.Request(horizon=2.0, knots=20)) if client.service_is_ready() else None), \
             (counts(), launcher.output)
     finally:
+        ros.node.destroy_client(client)
         for sub in subs:
             ros.node.destroy_subscription(sub)
     # Sim time starts at 0 with the launch (wall-clock stamps would be ~1.7e9 s); each stamp is at most

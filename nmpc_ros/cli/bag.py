@@ -5,9 +5,13 @@ The layout ``ros2 bag record -a -s mcap`` (Jazzy) writes: ``DIR/DIR_0.mcap`` (pr
 publishers' QoS and type hash) and ``DIR/metadata.yaml`` (bag format version 9), so ``ros2 bag info/play``,
 Foxglove and PlotJuggler open it. Topics are found while the run goes on (every 0.1 s) and subscribed as
 raw CDR with a QoS that hears their publishers (latched ones included); log time = arrival (wall clock).
+Hidden topics (a name part starting with ``_``, e.g. an action's ``_action/feedback``) are left out, as
+``ros2 bag record -a`` leaves them out; a topic whose type has no .msg definition installed is left out
+with a warning.
 """
 import contextlib
 import re
+import sys
 import threading
 import time
 from pathlib import Path
@@ -75,6 +79,7 @@ class BagRecorder:
         self.writer = Writer(self.stream)
         self.writer.start(profile='ros2', library='nmpc_ros')
         self.schemas, self.topics = {}, {}   # type -> schema id; topic -> {channel, type, qos, hash, count}
+        self.skipped = set()                 # topics left out (hidden, or no definition)
         self.first = self.last = None        # log times [ns]
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
@@ -88,13 +93,24 @@ class BagRecorder:
     def discover(self):
         """Subscribe to every topic that has a publisher and is not recorded yet."""
         for topic, types in self.node.get_topic_names_and_types():
+            if topic in self.topics or topic in self.skipped:
+                continue
+            if any(part.startswith('_') for part in topic.split('/')):
+                self.skipped.add(topic)
+                continue
             infos = self.node.get_publishers_info_by_topic(topic)
-            if topic in self.topics or not infos:
+            if not infos:
                 continue
             type_name = types[0]
-            if type_name not in self.schemas:
-                self.schemas[type_name] = self.writer.register_schema(
-                    type_name, 'ros2msg', message_definition(type_name).encode())
+            try:
+                cls = message_class(type_name)
+                if type_name not in self.schemas:
+                    self.schemas[type_name] = self.writer.register_schema(
+                        type_name, 'ros2msg', message_definition(type_name).encode())
+            except (ImportError, AttributeError, ValueError, KeyError, OSError) as e:  # KeyError: ament_index
+                print(f'[launch] bag: not recording {topic}: no definition of {type_name} ({e})', file=sys.stderr)
+                self.skipped.add(topic)
+                continue
             offered = [qos_yaml(i.qos_profile) for i in infos]
             type_hash = str(infos[0].topic_type_hash)
             channel = self.writer.register_channel(topic, 'cdr', self.schemas[type_name], metadata={
@@ -103,8 +119,7 @@ class BagRecorder:
                                   'channel': channel}
             qos = matching_qos(self.node, topic)
             qos.depth = 100
-            self.node.create_subscription(message_class(type_name), topic,
-                                          lambda data, t=topic: self.write(t, data), qos, raw=True)
+            self.node.create_subscription(cls, topic, lambda data, t=topic: self.write(t, data), qos, raw=True)
 
     def write(self, topic: str, data: bytes):
         now = time.time_ns()
