@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .. import config, problems
+from .. import config, launch_args, problems
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
-from . import processes
+from ..nodes.parameters import ROS_OWN
+from . import bag, processes
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
@@ -46,6 +47,7 @@ def add_parser(sub):
     p.add_argument('--out', default='out', help='folder for the plot (default ./out)')
     p.add_argument('--summary', metavar='FILE', help='also write the summary as JSON')
     p.add_argument('--video', metavar='FILE', help='render the run to a GIF (needs MUJOCO_GL=egl and libEGL)')
+    p.add_argument('--bag', metavar='DIR', help='record every topic to a new rosbag2 folder (MCAP storage)')
     p.set_defaults(run=run)
 
 
@@ -110,7 +112,7 @@ def check(args, settings: dict, nodes: list):
     for node in [NODES[n] for n in nodes] + [LAUNCH_SECTION]:
         values = node_settings(args.robot, node, args.params, settings)
         try:
-            config.validate(schemas[node], values, ignore=('use_sim_time', 'qos_overrides.'))
+            config.validate(schemas[node], values, ignore=ROS_OWN)
         except config.ParameterError as e:
             raise ValueError(f'{node}: {e}') from None
     if args.video:
@@ -130,7 +132,10 @@ def run(args) -> int:
     check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, args.params, settings) if recording else None
-    with processes.stop_signals() as stop:
+    if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
+        for node in launch_args.SIM_TIME_NODES:
+            settings.setdefault(node, {}).setdefault('use_sim_time', 'true')
+    with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:
             if recording:
@@ -170,7 +175,7 @@ def summary_setup(robot: str, params_files, settings: dict) -> dict:
     """What the summary of this run needs, checked now: the controller's parameters (with the --params
     files and --set values), its model, the goal (setpoint, or the plan's goal), the watched state and
     tolerance."""
-    nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings))
+    nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings), ROS_OWN)
     model = problems.model_of(nmpc)
     checked = controller.resolve(model, nmpc)
     goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
