@@ -156,7 +156,7 @@ def test_a_40_newton_push_never_makes_the_controller_give_up():
     loop = ControlLoop(problems.model_of(p), p)
     t, x, u = closed_loop(loop, 16.0, push=(8.0, 40.0), allow_errors=True)
     assert upright_after(t, x) is not None and upright_after(t, x) < 14.0
-    assert np.max(np.abs(x[:, 0])) < 3.0 and abs(x[-1, 0]) < 0.05
+    assert np.max(np.abs(x[:, 0])) < 2.15 and abs(x[-1, 0]) < 0.05  # never at the end stops (2.2 m)
     assert np.all(np.abs(u) <= 20.0) and np.all(np.isfinite(u))
 
 
