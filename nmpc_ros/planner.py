@@ -7,14 +7,15 @@ from typing import Optional
 
 import numpy as np
 
-from . import config, problems, transcription
+from . import config, flatness, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
-SCHEMA = problems.PROBLEM_SCHEMA + [
-    Param('method', 'str', 'hermite_simpson', 'default transcription: ' + ', '.join(transcription.METHODS),
-          one_of(*transcription.METHODS)),
+METHODS = tuple(transcription.METHODS) + (flatness.METHOD,)
+
+SCHEMA = problems.PROBLEM_SCHEMA + flatness.SCHEMA + [
+    Param('method', 'str', 'hermite_simpson', 'default method: ' + ', '.join(METHODS), one_of(*METHODS)),
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
     Param('horizon', 'float', 2.0, 'default final time [s]; 0 = free final time within time_bounds', non_negative),
@@ -73,8 +74,16 @@ class Planner:
             raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
         if params['horizon'] == 0 and not tb:
             raise ParameterError('horizon: 0 (free final time) needs time_bounds')
-        problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
+        ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
         self._solvers = {}
+        self.flat = None
+        if self.model.name in flatness.FLAT_MODELS:
+            try:
+                self.flat = flatness.FlatPlanner(self.model, params, ocp.u_lb, ocp.u_ub, self.goal)
+            except ValueError as e:
+                raise ParameterError(str(e)) from e
+        if params['method'] == flatness.METHOD and self.flat is None:
+            raise ParameterError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)})')
 
     def _state(self, name, values, nan_ok, error):
         v = np.asarray(values, dtype=float).reshape(-1)
@@ -104,22 +113,24 @@ class Planner:
         """
         p = self.p
         start = self.start if start is None or len(start) == 0 else self._state('start', start, False, PlanRequestError)
-        goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         method = method or p['method']
-        if method not in transcription.METHODS:
-            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(transcription.METHODS)}')
+        if method not in METHODS:
+            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(METHODS)}')
         knots = knots or p['knots']
         if not MIN_KNOTS <= knots <= p['max_knots']:
             raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
         horizon = p['horizon'] if horizon is None else float(horizon)
         if not np.isfinite(horizon) or horizon < 0:
             raise PlanRequestError(f'horizon: must be > 0 s, or 0 for a free final time; got {horizon}')
+        if not 0 <= dense_samples <= MAX_DENSE:
+            raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
+        if method == flatness.METHOD:
+            return self._flat_plan(start, goal, horizon, knots, dense_samples)
+        goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         free = horizon == 0
         if free and not p['time_bounds']:
             raise PlanRequestError(f'horizon: 0 asks for a free final time, but {p["robot"]} has no time_bounds '
                                    f'configured; give a horizon > 0 s (default {p["horizon"]} s)')
-        if not 0 <= dense_samples <= MAX_DENSE:
-            raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
         try:
             solver = self.solver_for(method, knots, free)
         except ValueError as e:
@@ -133,6 +144,18 @@ class Planner:
                    if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')
         dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
         return Plan(p['robot'], method, traj, bool(ok), message, dense)
+
+    def _flat_plan(self, start, goal, horizon, knots, dense_samples) -> Plan:
+        """A plan by differential flatness (no NLP); horizon 0: see FlatPlanner.plan."""
+        if self.flat is None:
+            raise PlanRequestError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)}), '
+                                   f'not {self.model.name}')
+        try:
+            traj, ok, message = self.flat.plan(start, goal, horizon, knots)
+        except flatness.RouteError as e:
+            raise PlanRequestError(str(e)) from e
+        dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
+        return Plan(self.p['robot'], flatness.METHOD, traj, ok, message, dense)
 
     def _reference(self, goal):
         """r = [goal (free components 0); zero control], for costs that weigh the distance to the goal."""

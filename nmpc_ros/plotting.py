@@ -5,12 +5,13 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the off-screen backend)
 
 
-def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=None):
+def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=None, nq=None):
     """Write a 3-panel PNG to ``path``: x[:, :nq], x[:, nq:], u against t [s], one marker per knot.
 
     dense: optional (t, x, u) drawn as lines (e.g. the method's own interpolation between the knots).
+    nq: the number of positions (default half the states; all of them for a kinematic model).
     """
-    nq = len(state_names) // 2
+    nq = nq or len(state_names) // 2
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
     panels = [(x[:, :nq], state_names[:nq], 'position'), (x[:, nq:], state_names[nq:], 'velocity'),
               (u, control_names, 'control')]
@@ -24,7 +25,8 @@ def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=N
                     label=None if line else name)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc='best', fontsize=8)
+        if names:
+            ax.legend(loc='best', fontsize=8)
     axes[-1].set_xlabel('time [s]')
     axes[0].set_title(title)
     fig.tight_layout()

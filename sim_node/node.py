@@ -2,7 +2,9 @@
 
 Publishes /joint_states (stamped with sim time) and /clock, applies /effort_controller/commands with
 zero-order hold, serves ~/reset, and takes ~/push disturbances. The stepping runs on its own thread,
-paced by ``real_time_factor``.
+paced by ``real_time_factor``. A diff-drive base also publishes /odom (nav_msgs/Odometry, frame odom,
+child base_link) and takes /cmd_vel (geometry_msgs/TwistStamped, or Twist with cmd_vel_stamped false),
+turned into wheel speeds by the core; the same timeout and bad-input rules as the effort commands.
 """
 import threading
 
@@ -17,6 +19,7 @@ from nmpc_ros.nodes.configured_node import DEPTH_1, ConfiguredNode
 from nmpc_ros.nodes.messages import time_msg
 from nmpc_ros.nodes.runner import main_for
 
+from . import mobile
 from .sim import CommandError, Pacer, Simulator
 
 SCHEMA = [
@@ -31,14 +34,14 @@ SCHEMA = [
     Param('body_mass_scale', 'dict', {}, 'body_mass_scale.<body>: factor on that body\'s mass and inertia'),
     Param('push_body', 'str', '', 'body that ~/push acts on when its frame_id is empty (default: first body)'),
     Param('push_duration', 'float', 0.2, 'how long a ~/push acts [s]', positive),
-]
+] + mobile.SCHEMA
 
 class SimNode(ConfiguredNode):
     def __init__(self):
         super().__init__('sim_node', SCHEMA)
         p = self.p
         self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
-                             {b: float(f) for b, f in p['body_mass_scale'].items()})
+                             {b: float(f) for b, f in p['body_mass_scale'].items()}, p['initial_pose'])
         self.publish_period = 1.0 / p['publish_rate']
         self.steps_per_tick = max(1, round(1.0 / (p['clock_rate'] * self.sim.timestep)))
         self.push_body = p['push_body'] or self.sim.model.body(1).name
@@ -52,6 +55,7 @@ class SimNode(ConfiguredNode):
         self.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, DEPTH_1)
         self.create_subscription(WrenchStamped, '~/push', self.on_push, 10)
         self.create_service(Trigger, '~/reset', self.on_reset)
+        self.base = mobile.BaseIO(self, self.sim, self.lock) if self.sim.drive is not None else None
 
         self.running = True
         self.thread = threading.Thread(target=self.loop, name='sim_loop', daemon=True)
@@ -75,6 +79,8 @@ class SimNode(ConfiguredNode):
                                  velocity=state.velocity.tolist(), effort=state.effort.tolist())
                 msg.header.stamp = time_msg(state.t)
                 self.state_pub.publish(msg)
+                if self.base:
+                    self.base.publish(state.t)
             self.pacer.wait(t)
 
     def on_command(self, msg: Float64MultiArray):

@@ -1,5 +1,5 @@
 """Robot models: x' = f(x, u) in CasADi, parameters read from each robot's MJCF file."""
-from . import cartpole, lander, mjcf, pendulum, quadrotor
+from . import cartpole, lander, mjcf, pendulum, quadrotor, unicycle
 from .base import Model
 
 FROM_MJCF = {
@@ -7,6 +7,7 @@ FROM_MJCF = {
     'pendulum': pendulum.from_mjcf,
     'quadrotor': quadrotor.from_mjcf,
     'lander': lander.from_mjcf,
+    'diffdrive': unicycle.from_mjcf,
 }
 
 

@@ -13,7 +13,8 @@ class Model:
 
     The state is ``x = [q; v]``: the positions of ``joint_names`` (in that order) followed by their
     velocities, so it maps one to one onto sensor_msgs/JointState and MuJoCo's qpos/qvel. The
-    control ``u`` has one entry per actuator, in actuator order.
+    control ``u`` has one entry per actuator, in actuator order. A kinematic model (``order`` 1, e.g.
+    the unicycle, whose controls are velocities) has the state ``x = q`` alone.
 
     dynamics: ``(x, u) -> x'`` on CasADi types (SX, MX or DM), x of shape (nx,), u of shape (nu,).
     u_min, u_max: actuator limits, shape (nu,), in the actuators' units (N, N·m).
@@ -27,12 +28,15 @@ class Model:
     u_min: np.ndarray
     u_max: np.ndarray
     params: dict = field(default_factory=dict)
+    order: int = 2
 
     def __post_init__(self):
         self.joint_names = tuple(self.joint_names)
         self.control_names = tuple(self.control_names)
         self.u_min = np.asarray(self.u_min, dtype=float).reshape(-1)
         self.u_max = np.asarray(self.u_max, dtype=float).reshape(-1)
+        if self.order not in (1, 2):
+            raise ValueError(f'{self.name}: order must be 1 (state q) or 2 (state [q; v]), got {self.order}')
         if self.u_min.size != self.nu or self.u_max.size != self.nu:
             raise ValueError(f'{self.name}: u_min/u_max need {self.nu} entries, one per control')
 
@@ -42,7 +46,7 @@ class Model:
 
     @property
     def nx(self) -> int:
-        return 2 * self.nq
+        return self.order * self.nq
 
     @property
     def nu(self) -> int:
@@ -50,7 +54,7 @@ class Model:
 
     @property
     def state_names(self) -> tuple:
-        return self.joint_names + tuple(n + '_dot' for n in self.joint_names)
+        return self.joint_names + (tuple(n + '_dot' for n in self.joint_names) if self.order == 2 else ())
 
     @cached_property
     def f(self) -> ca.Function:
@@ -72,7 +76,7 @@ class Model:
         if missing:
             raise ValueError(f'joint {", ".join(missing)} missing (got {", ".join(names) or "none"})')
         rows = [index[j] for j in self.joint_names]
-        x = np.concatenate([np.asarray(positions, float)[rows], np.asarray(velocities, float)[rows]])
+        x = np.concatenate([np.asarray(positions, float)[rows], np.asarray(velocities, float)[rows]])[:self.nx]
         bad = [self.state_names[i] for i in np.flatnonzero(~np.isfinite(x))]
         if bad:
             raise ValueError(f'non-finite {", ".join(bad)}')

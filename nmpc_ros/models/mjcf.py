@@ -32,6 +32,11 @@ def body_com(m, body: str) -> np.ndarray:
     return np.array(m.body_ipos[_id(m, mujoco.mjtObj.mjOBJ_BODY, body)])
 
 
+def body_pos(m, body: str) -> np.ndarray:
+    """Body position in its parent's frame [m], shape (3,)."""
+    return np.array(m.body_pos[_id(m, mujoco.mjtObj.mjOBJ_BODY, body)])
+
+
 def site_pos(m, site: str) -> np.ndarray:
     """Site position in its body's frame [m], shape (3,)."""
     return np.array(m.site_pos[_id(m, mujoco.mjtObj.mjOBJ_SITE, site)])

@@ -21,4 +21,4 @@ def from_mjcf(m) -> Model:
         return planar_body.dynamics(x, f[0] + f[1], arms[0] * f[0] + arms[1] * f[1], **p)
 
     lo, hi = mjcf.ctrl_limits(m)
-    return Model('quadrotor', ('x', 'z', 'theta'), ACTUATORS, dynamics, lo, hi, dict(p, arms=arms))
+    return Model('quadrotor', ('x', 'z', 'theta'), ACTUATORS, dynamics, lo, hi, dict(p, arms=arms, gains=gains))

@@ -28,7 +28,8 @@ def seconds(stamp) -> float:
 def trajectory_msg(joint_names, t, x, u, stamp=None):
     """trajectory_msgs/JointTrajectory: per point positions x[:, :nq], velocities x[:, nq:], effort u.
 
-    t (M,) [s] from the start, x (M, 2 nq), u (M, nu) (effort holds the controls in actuator order).
+    t (M,) [s] from the start, x (M, 2 nq) (or (M, nq): no velocities), u (M, nu) (effort holds the
+    controls in actuator order).
     """
     nq = len(joint_names)
     msg = JointTrajectory(joint_names=list(joint_names))
@@ -41,17 +42,18 @@ def trajectory_msg(joint_names, t, x, u, stamp=None):
 
 
 def trajectory_arrays(msg):
-    """(t (M,), x (M, 2 nq), u (M, nu)) from a JointTrajectory written by ``trajectory_msg``.
+    """(t (M,), x (M, 2 nq), u (M, nu)) from a JointTrajectory written by ``trajectory_msg``; x (M, nq)
+    when no point has velocities (a kinematic model's plan).
 
     Raises ValueError if a point's positions, velocities or effort do not have the sizes of the others.
     """
     nq = len(msg.joint_names)
     sizes = {(len(p.positions), len(p.velocities), len(p.effort)) for p in msg.points}
-    if len(sizes) > 1 or any(a != nq or b != nq for a, b, _ in sizes):
-        raise ValueError(f'trajectory points need {nq} positions and velocities each and one effort size; '
-                         f'got (positions, velocities, effort) sizes {sorted(sizes)}')
+    if len(sizes) > 1 or any(a != nq or b not in (0, nq) for a, b, _ in sizes):
+        raise ValueError(f'trajectory points need {nq} positions and velocities (or none) each and one effort '
+                         f'size; got (positions, velocities, effort) sizes {sorted(sizes)}')
     t = np.array([seconds(p.time_from_start) for p in msg.points])
-    x = np.array([list(p.positions) + list(p.velocities) for p in msg.points]).reshape(len(t), 2 * nq)
+    x = np.array([list(p.positions) + list(p.velocities) for p in msg.points]).reshape(len(t), -1)
     u = np.array([list(p.effort) for p in msg.points]).reshape(len(t), -1)
     return t, x, u
 
