@@ -6,7 +6,7 @@ PIP     := $(VENV)/bin/pip
 PREFIX  := $(abspath $(VENV))
 ROBOT   ?= cartpole
 MODE    ?= setpoint
-DURATION ?= 15
+DURATION ?= $(if $(filter diffdrive,$(ROBOT)),26,15)   # the diff-drive's figure-eight takes 20 s
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export AMENT_PREFIX_PATH := $(PREFIX)

@@ -46,3 +46,10 @@ nmpc_node:
     wrap_angles: [theta]
     state_timeout: 0.2
     plan_horizon: 20.0
+
+# Read by `nmpc-ros launch` only: the summary times when |x - goal| < tolerance for good (the figure-eight
+# ends where it starts) and, for this robot, adds the tracking errors and draws the x-y path.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: x
+    tolerance: 0.05

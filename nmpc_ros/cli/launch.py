@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .. import config, problems
+from .. import config, problems, tracking
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
 from . import processes
@@ -150,17 +150,31 @@ def report(args, recorder, what):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot = out / f'{args.robot}_{s["mode"]}.png'
-    plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
-             f'{args.robot} closed loop, {s["mode"]} mode',
-             None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'])
+    follows = path_following(recorder, model)
+    if follows:   # a mobile base along a planned path: x-y plot, tracking errors
+        s['tracking'] = tracking.errors(t, x, recorder.plan, follows)
+        tracking.plot_path(plot, t, x, tu, u, recorder.plan, follows, model.control_names,
+                           f'{args.robot} closed loop, {s["mode"]} mode')
+    else:
+        plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
+                 f'{args.robot} closed loop, {s["mode"]} mode',
+                 None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'])
     s['plot'] = str(plot)
     print(format_summary(s, what['section'], model, goal[what['watch']]))
+    if follows:
+        print(tracking.format_errors(s['tracking']))
     if args.summary:
         Path(args.summary).write_text(json.dumps(s, indent=1))
     if args.video:
         from sim_node.render import render_gif
         render_gif(config.resolve(nmpc['mjcf']), t, x[:, :model.nq], args.video)
         print(f'  video: {args.video}')
+
+
+def path_following(recorder, model):
+    """The time [s] from which a mobile base followed the recorded plan (the controller reports it), or None."""
+    starts = [float(r[2]['plan_start']) for r in recorder.reports if 'plan_start' in r[2]]
+    return starts[-1] if model.name == 'unicycle' and recorder.plan is not None and starts else None
 
 
 def format_summary(s, sec, model, target) -> str:

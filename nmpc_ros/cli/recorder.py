@@ -8,27 +8,32 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from trajectory_msgs.msg import JointTrajectory
 
-from ..nodes.messages import seconds
+from ..nodes import robot_io
+from ..nodes.messages import trajectory_arrays
 from .graph import cli_node
 
 
 class Recorder:
-    """Keeps /joint_states (as model states), /effort_controller/commands and the controller's per-step
-    solve times from /diagnostics. Commands carry no stamp: their arrival times are mapped to sim time
+    """Keeps /joint_states (as model states), /effort_controller/commands (/odom and /cmd_vel for a mobile
+    base, see robot_io), the controller's per-step solve times from /diagnostics and the planner's last
+    plan (t, x, u) (``plan``). Commands carry no stamp: their arrival times are mapped to sim time
     through the states' stamps against their own arrival times (a straight-line fit; the sim is paced)."""
 
     def __init__(self, model):
         self.model = model
         self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
-        self.solve_times, self.reports = [], []
+        self.solve_times, self.reports, self.plan = [], [], None
+        self.io = robot_io.for_model(model)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
         self.node = cli_node('recorder', context=self.context)
-        self.node.create_subscription(JointState, '/joint_states', self.on_state, 100)
-        self.node.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, 100)
+        self.node.create_subscription(self.io.state_type, self.io.state_topic, self.on_state, 100)
+        self.node.create_subscription(self.io.command_type, self.io.command_topic, self.on_command, 100)
+        self.node.create_subscription(JointTrajectory, '/planner_node/trajectory', self.on_plan,
+                                      QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
         self.push_pub = self.node.create_publisher(WrenchStamped, '/sim_node/push', 10)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -38,16 +43,22 @@ class Recorder:
 
     def on_state(self, msg):
         try:
-            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+            stamp, x = self.io.state(msg)
         except ValueError:
             return
         self.arrived.append(time.monotonic())
-        self.t.append(seconds(msg.header.stamp))
+        self.t.append(stamp)
         self.x.append(x)
 
     def on_command(self, msg):
         self.tu.append(time.monotonic())
-        self.u.append(list(msg.data))
+        self.u.append(self.io.command_values(msg))
+
+    def on_plan(self, msg):
+        try:
+            self.plan = trajectory_arrays(msg)
+        except ValueError:
+            pass
 
     def on_diagnostics(self, msg):
         for status in msg.status:

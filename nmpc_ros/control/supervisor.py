@@ -141,6 +141,8 @@ class ControlLoop:
         self.window.misses += 1
 
     def report(self) -> dict:
-        """Figures of the steps since the last report (then forgotten)."""
+        """Figures of the steps since the last report (then forgotten), and the followed plan's start [s]."""
         summary, self.window = self.window.summary(), Window()
+        if self.plan is not None:
+            summary['plan_start'] = self.plan_start
         return summary

@@ -1,7 +1,8 @@
 """nmpc_node: the closed loop's controller.
 
-Subscribes /joint_states (any joint order) and the planner's /planner_node/trajectory (transient-local),
-runs the control loop (nmpc_ros.control.supervisor) and publishes /effort_controller/commands,
+Subscribes /joint_states (any joint order; /odom for a diff-drive base, see robot_io) and the planner's
+/planner_node/trajectory (transient-local), runs the control loop (nmpc_ros.control.supervisor) and
+publishes /effort_controller/commands (/cmd_vel for a diff-drive base),
 ~/predicted_trajectory and /diagnostics. A control step runs when a state arrives at least one period
 (1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow fresh
 states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no state
@@ -14,15 +15,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.clock import Clock, ClockType
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .. import problems
 from ..control import settings
 from ..control.supervisor import ControlLoop
+from . import robot_io
 from .configured_node import DEPTH_1, LATCHED, ConfiguredNode
-from .messages import diagnostics, seconds, time_msg, trajectory_arrays, trajectory_msg
+from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
 class NMPCNode(ConfiguredNode):
@@ -31,8 +31,9 @@ class NMPCNode(ConfiguredNode):
         p = self.p
         self.model = problems.model_of(p)
         self.loop = ControlLoop(self.model, p)
+        self.io = robot_io.for_model(self.model)
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
-        self.state_problem = 'no /joint_states received yet'
+        self.state_problem = f'no {self.io.state_topic} received yet'
         self.plan_problem = None
         self.last_step_wall = time.monotonic()
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
@@ -40,10 +41,10 @@ class NMPCNode(ConfiguredNode):
         self.plan_requested_at = None
         self.pending_plan = None      # (t, x, u) received while holding: its clock starts with the commands
 
-        self.cmd_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', DEPTH_1)
+        self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, '/joint_states', self.on_state, DEPTH_1)
+        self.create_subscription(self.io.state_type, self.io.state_topic, self.on_state, DEPTH_1)
         if self.loop.needs_plan:
             self.create_subscription(JointTrajectory, p['plan_topic'], self.on_plan, LATCHED)
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
@@ -57,14 +58,14 @@ class NMPCNode(ConfiguredNode):
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def on_state(self, msg: JointState):
+    def on_state(self, msg):
         try:
-            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+            stamp, x = self.io.state(msg)
         except ValueError as e:
-            self.state_problem = f'rejected /joint_states: {e}'
+            self.state_problem = f'rejected {self.io.state_topic}: {e}'
             self.get_logger().warn(self.state_problem, throttle_duration_sec=1.0)
             return
-        self.state = (seconds(msg.header.stamp), x, self.now())
+        self.state = (stamp, x, self.now())
         self.state_problem = None
         if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
             self.control_step()
@@ -137,13 +138,13 @@ class NMPCNode(ConfiguredNode):
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'ERROR', None
-            cmd.message = f'holding: /effort_controller/commands has fewer than {self.p["min_subscribers"]} subscribers'
+            cmd.message = f'holding: {self.io.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
         else:
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
             reasons = [q for q in (self.state_problem, self.plan_problem if waiting_plan else None) if q]
             if cmd.level == 'ERROR' and reasons:
                 cmd.message += f' ({"; ".join(reasons)})'
-        self.cmd_pub.publish(Float64MultiArray(data=cmd.u.tolist()))
+        self.cmd_pub.publish(self.io.command(cmd.u, self.get_clock().now().to_msg()))
         if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
             t, x, u = cmd.prediction
             self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
@@ -161,7 +162,7 @@ class NMPCNode(ConfiguredNode):
 
     def on_watchdog(self):
         if time.monotonic() - self.last_step_wall > self.p['state_timeout']:
-            self.cmd_pub.publish(Float64MultiArray(data=self.loop.safe.tolist()))
+            self.cmd_pub.publish(self.io.command(self.loop.safe, self.get_clock().now().to_msg()))
             self._publish_diag('ERROR', 'control loop stalled (no clock or timer): safe command', {})
 
     def on_report(self):
