@@ -42,9 +42,13 @@ class BaseIO:
         twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in b.angular)
         self.pub.publish(msg)
 
+    # (one logging call site per kind of fault: rclpy throttles per call site)
     def on_twist_stamped(self, msg: TwistStamped):
         if msg.header.frame_id not in ('', self.base_frame):
-            return self._reject(f'frame {msg.header.frame_id!r}, expected {self.base_frame!r} (or empty)')
+            self.node.get_logger().warn(f'rejected /cmd_vel: frame {msg.header.frame_id!r}, expected '
+                                        f'{self.base_frame!r} (or empty); the previous command stays',
+                                        throttle_duration_sec=1.0)
+            return
         self.on_twist(msg.twist)
 
     def on_twist(self, twist: Twist):
@@ -52,7 +56,4 @@ class BaseIO:
             with self.lock:
                 self.sim.set_twist(twist.linear.x, twist.angular.z)
         except CommandError as e:
-            self._reject(str(e))
-
-    def _reject(self, why: str):
-        self.node.get_logger().warn(f'rejected /cmd_vel: {why}; the previous command stays', throttle_duration_sec=1.0)
+            self.node.get_logger().warn(f'rejected /cmd_vel: {e}; the previous command stays', throttle_duration_sec=1.0)

@@ -5,7 +5,7 @@
      MuJoCo's soft frictional contact, so they slip a little (about 2 % of the yaw rate turning in place). -->
 <mujoco model="diffdrive">
   <compiler angle="radian"/>
-  <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" gravity="0 0 -9.81"/>
   <visual><global offwidth="640" offheight="480"/></visual>
   <default>
     <geom friction="1.0 0.005 0.0001"/>
