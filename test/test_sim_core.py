@@ -55,10 +55,12 @@ def test_bad_initial_state_and_joint_types_are_refused(tmp_path):
         cartpole(initial_qpos=[0.0])
     with pytest.raises(ValueError, match='initial_qvel'):
         cartpole(initial_qvel=[0.0, float('nan')])
-    free = tmp_path / 'free.xml'
-    free.write_text('<mujoco><worldbody><body><freejoint/><geom size="0.1"/></body></worldbody></mujoco>')
-    with pytest.raises(ValueError, match='only slide and hinge joints'):
-        Simulator(free)
+    ball = tmp_path / 'ball.xml'
+    ball.write_text('<mujoco><worldbody><body><joint type="ball"/><geom size="0.1"/></body></worldbody></mujoco>')
+    with pytest.raises(ValueError, match='only slide and hinge joints and one free joint'):
+        Simulator(ball)
+    with pytest.raises(ValueError, match='initial_pose: needs a free-floating base'):
+        cartpole(initial_pose=[0.0, 0.0, 0.0])
 
 
 def test_set_command_applies_and_clips_to_ctrlrange():
