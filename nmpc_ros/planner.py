@@ -82,6 +82,9 @@ class Planner:
                 self.flat = flatness.FlatPlanner(self.model, params, ocp.u_lb, ocp.u_ub, self.goal)
             except ValueError as e:
                 raise ParameterError(str(e)) from e
+        elif params['path'] or params['waypoints']:
+            raise ParameterError(f'path, waypoints: only for method {flatness.METHOD}, which {self.model.name} '
+                                 f'has not (flat: {", ".join(flatness.FLAT_MODELS)})')
         if params['method'] == flatness.METHOD and self.flat is None:
             raise ParameterError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)})')
 

@@ -56,4 +56,5 @@ class BaseIO:
             with self.lock:
                 self.sim.set_twist(twist.linear.x, twist.angular.z)
         except CommandError as e:
-            self.node.get_logger().warn(f'rejected /cmd_vel: {e}; the previous command stays', throttle_duration_sec=1.0)
+            self.node.get_logger().warn(f'rejected /cmd_vel: {e}; the previous command stays',
+                                        throttle_duration_sec=1.0)

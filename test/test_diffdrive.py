@@ -8,6 +8,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from nmpc_interfaces.srv import PlanTrajectory
 
 from nmpc_ros.config import config_dir
 from rosproc import Process, cli, node_argv
@@ -100,6 +101,18 @@ def test_plain_twist_when_configured(ros, spawn):
     seen = drive(ros, [msg], 1.0, topic_type=Twist, topic='/cmd_vel_plain')
     assert seen[-1].twist.twist.linear.x == pytest.approx(0.25, rel=0.1)
     p.stop()
+
+
+# -- planner_node ----------------------------------------------------------------------------------
+def test_planner_service_plans_by_flatness_and_refuses_bad_routes(ros, spawn):
+    spawn(node_argv('planner_node', YAML))
+    ok = ros.call(PlanTrajectory, '/planner_node/plan_trajectory', PlanTrajectory.Request(), timeout=30.0)
+    assert ok.success and ok.message.startswith('flatness: figure_eight'), ok.message
+    assert ok.iterations == 0 and len(ok.trajectory.points) == 201
+    assert ok.trajectory.joint_names == ['x', 'y', 'theta'] and len(ok.trajectory.points[0].velocities) == 0
+    bad = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
+                   PlanTrajectory.Request(goal=[2.0, 1.0, 0.0, 1.0, 4.0, 1.0, 0.0, 2.0], method='flatness'))
+    assert not bad.success and 'waypoint 2 at [1.0, 0.0] coincides with waypoint 1' in bad.message
 
 
 # -- nmpc_node on /odom ----------------------------------------------------------------------------

@@ -2,7 +2,7 @@
      velocity actuators, |wheel speed| <= 20 rad/s, i.e. 1 m/s at the rim, torque <= 2 N m) and a passive
      ball caster (frictionless: condim 1 with priority, else the floor's friction would apply). base_link
      is the point midway between the wheel contacts, at axle height; the wheels grip the floor through
-     MuJoCo's soft frictional contact, so they slip a little (about 2 % of the yaw rate turning in place). -->
+     MuJoCo's soft frictional contact, so they slip a little (about 7 % of the yaw rate turning in place). -->
 <mujoco model="diffdrive">
   <compiler angle="radian"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" gravity="0 0 -9.81"/>

@@ -82,6 +82,8 @@ def run(args) -> int:
     nodes = args.nodes or configured_nodes(path)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, settings) if recording else None  # bad settings fail before starting
+    if args.video and what and what['model'].order == 1:
+        raise config.ParameterError(f'--video: renders joint positions; {args.robot} is a mobile base (not supported)')
     with processes.stop_signals() as stop:
         recorder, procs = None, []
         try:

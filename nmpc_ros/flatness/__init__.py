@@ -21,6 +21,7 @@ from .unicycle import UnicyclePath
 METHOD = 'flatness'
 FLAT_MODELS = ('unicycle', 'quadrotor')
 SCALE_STEP = 1.05   # the quadrotor's time-scale search: factors SCALE_STEP^k
+NOMINAL_DURATION = 20.0   # [s] a named path's duration before a free-time request scales it to the limits
 
 SCHEMA = [
     Param('path', 'str', '', 'flatness: named path flown from the start pose ("" = none): ' + ', '.join(PATHS),
@@ -73,9 +74,13 @@ class FlatPlanner:
         t = np.linspace(0.0, path.T, knots + 1)
         x, u = path.sample(t)
         ok = note is None
-        peaks = ', '.join(f'|{n}| <= {v:.3g}' for n, v in zip(self.model.control_names, np.max(np.abs(self._dense(path)[1]), axis=0)))
-        message = (f'{METHOD}: {what}, T = {path.T:.3f} s{f" (slowed down x{scale:.3g} for the limits)" if scale > 1 + 1e-9 else ""}, '
-                   f'{peaks}' if ok else f'{METHOD}: {what}: {note}')
+        if ok:
+            peak = np.max(np.abs(self._dense(path)[1]), axis=0)
+            slowed = f' (slowed down x{scale:.3g} for the limits)' if scale > 1 + 1e-9 else ''
+            message = f'{METHOD}: {what}, T = {path.T:.3f} s{slowed}, ' + ', '.join(
+                f'|{n}| <= {v:.3g}' for n, v in zip(self.model.control_names, peak))
+        else:
+            message = f'{METHOD}: {what}: {note}'
         traj = Trajectory(t, x, u, cost=path.snap_energy(), success=ok, status='flat' if ok else 'limits',
                           solve_time=time.perf_counter() - started, transcription=Exact(path))
         return traj, ok, message
@@ -104,8 +109,7 @@ class FlatPlanner:
     def _named(self, start, horizon):
         name, size = self.p['path'], self.p['path_size']
         free = horizon == 0
-        duration = horizon or 20.0
-        rows = PATHS[name](duration, size)
+        rows = PATHS[name](horizon or NOMINAL_DURATION, size)
         if self.unicycle:   # set off along the start heading
             first = route.legs([0.0, 0.0], rows)[0]
             m, a, _ = Piece(first.t, first.points).first_nonvanishing(0.0)
@@ -148,8 +152,8 @@ class FlatPlanner:
         return lambda c: QuadrotorPath([Piece(leg.t, leg.points) for leg in route.legs(start, rows, c)], self.model)
 
     def _turn_only(self, start, heading):
-        if not np.isfinite(heading):
-            raise RouteError('goal: equals the start (same position, heading free): nothing to plan')
+        if not np.isfinite(heading) or abs(heading - start[2]) < 1e-9:
+            raise RouteError('goal: equals the start (same position, same or free heading): nothing to plan')
         return lambda c: UnicyclePath(start, [], self.turn_rate / c, heading)
 
     # -- limits ---------------------------------------------------------------------------------------

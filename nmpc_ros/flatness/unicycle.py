@@ -33,7 +33,8 @@ class Drive:
         self.t1 = t0 + piece.t1
         knots = np.unique(piece.spline.t)
         # near each rest, on the spline's first and last polynomial, p' = tau^K q(tau) with q(0) != 0
-        self.rest = [self._factored(0.0, knots[1] - knots[0], 1.0), self._factored(piece.t1, knots[-1] - knots[-2], -1.0)]
+        self.rest = [self._factored(0.0, knots[1] - knots[0], 1.0),
+                     self._factored(piece.t1, knots[-1] - knots[-2], -1.0)]
 
     def _factored(self, at, reach, side):
         """(tau0, reach, K, sign of tau^K, Taylor coefficients of q) for the rest at piece time ``at``;
@@ -96,7 +97,8 @@ class Turn:
 class UnicyclePath(Chain):
     """The plan from pose ``start`` (3,) along ``legs`` (route.Leg, times from 0), turning in place at
     ``turn_rate`` [rad/s] peak where headings differ (by the shorter way), and at the end to
-    ``final_heading`` exactly (None or NaN: as the last leg arrives). Times of the legs are kept; each turn delays everything after it."""
+    ``final_heading`` exactly (None or NaN: as the last leg arrives). Times of the legs are kept; each
+    turn delays everything after it."""
 
     def __init__(self, start, legs, turn_rate: float, final_heading=None):
         phases, t, theta = [], 0.0, float(start[2])
