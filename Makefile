@@ -5,7 +5,7 @@ PY      := $(VENV)/bin/python
 PIP     := $(VENV)/bin/pip
 PREFIX  := $(abspath $(VENV))
 ROBOT   ?= cartpole
-MODE    ?= setpoint
+MODE    ?=           # empty: the robot's configured mode (cart-pole: setpoint, diffdrive: track)
 DURATION ?= $(if $(filter diffdrive,$(ROBOT)),26,15)   # the diff-drive's figure-eight takes 20 s
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -57,7 +57,7 @@ $(VENV)/.prepared: $(VENV)/.package
 
 # The main job: simulator + planner + NMPC on the default robot, with a summary at the end.
 run: setup
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) --mode $(MODE) --duration $(DURATION)
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) $(if $(strip $(MODE)),--mode $(MODE)) --duration $(DURATION)
 
 test: setup
 	$(PY) -m pytest -q test
