@@ -72,7 +72,7 @@ class Planner:
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
         if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
             raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
-        if params['horizon'] == 0 and not tb:
+        if params['horizon'] == 0 and not tb and params['method'] != flatness.METHOD:
             raise ParameterError('horizon: 0 (free final time) needs time_bounds')
         ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
         self._solvers = {}

@@ -57,8 +57,8 @@ class Recorder:
     def on_plan(self, msg):
         try:
             self.plan = trajectory_arrays(msg)
-        except ValueError:
-            pass
+        except ValueError:   # a malformed plan: the controller refuses it (and says so) too
+            self.plan = None
 
     def on_diagnostics(self, msg):
         for status in msg.status:
