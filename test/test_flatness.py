@@ -153,3 +153,20 @@ def test_quadrotor_thrusts_fly_its_flat_output(record_property):
         pl.plan(start=start, goal=[1, 1.0, 1.0, -2], horizon=0.0)
     fast = pl.plan(start=start, goal=[1.0, 1.5, 0.0, 0.0, 0.0, 0.0], horizon=0.3)
     assert fast.success and 'slowed down' in fast.message and fast.trajectory.T > 0.3
+
+
+def test_the_curve_has_the_least_snap_among_interpolants():
+    """Against an independent interpolant with the same points, times and rest conditions (a degree-9
+    spline, which also has zero snap at the ends); the snap energy checked by fine quadrature."""
+    from scipy.interpolate import make_interp_spline
+    from nmpc_ros.flatness.curve import Piece
+    t = np.array([0.0, 1.0, 2.5, 3.0, 4.5])
+    p = np.array([[0, 0], [1, 0.5], [1.5, -0.2], [2.0, 0.3], [3.0, 0.0]], float)
+    piece = Piece(t, p)
+    rest = [(k, np.zeros(2)) for k in (1, 2, 3, 4)]
+    other = make_interp_spline(t, p, k=9, bc_type=(rest, rest), axis=0)
+    fine = np.linspace(0, t[-1], 200001)
+    snap = lambda f: float(np.sum(np.sum(f(fine) ** 2, axis=1)) * (fine[1] - fine[0]))  # noqa: E731
+    assert piece.snap_energy() == pytest.approx(snap(lambda s: piece(s, 4)), rel=1e-4)
+    assert snap(other.derivative(4)) > 1.05 * piece.snap_energy()   # (measured: 1.58x)
+    assert np.allclose(piece(t), p, atol=1e-12) and np.allclose(piece(t[[0, -1]], 1), 0, atol=1e-12)
