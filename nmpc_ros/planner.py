@@ -7,15 +7,16 @@ from typing import Optional
 
 import numpy as np
 
-from . import config, problems, transcription
+from . import config, flatness, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
-SCHEMA = problems.PROBLEM_SCHEMA + [
-    Param('method', 'str', 'hermite_simpson', 'default transcription: ' + ', '.join(transcription.METHODS),
-          one_of(*transcription.METHODS)),
+METHODS = tuple(transcription.METHODS) + (flatness.METHOD,)
+
+SCHEMA = problems.PROBLEM_SCHEMA + flatness.SCHEMA + [
+    Param('method', 'str', 'hermite_simpson', 'default method: ' + ', '.join(METHODS), one_of(*METHODS)),
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
     Param('horizon', 'float', 2.0, 'default final time [s] (fixed-time requests)', positive),
@@ -73,10 +74,21 @@ class Planner:
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
         if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
             raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
-        if params['free_final_time'] and not tb:
+        if params['free_final_time'] and not tb and params['method'] != flatness.METHOD:
             raise ParameterError('free_final_time needs time_bounds')
-        problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
+        ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
         self._solvers = {}
+        self.flat = None
+        if self.model.name in flatness.FLAT_MODELS:
+            try:
+                self.flat = flatness.FlatPlanner(self.model, params, ocp.u_lb, ocp.u_ub, self.goal)
+            except ValueError as e:
+                raise ParameterError(str(e)) from e
+        elif params['path'] or params['waypoints']:
+            raise ParameterError(f'path, waypoints: only for method {flatness.METHOD}, which {self.model.name} '
+                                 f'has not (flat: {", ".join(flatness.FLAT_MODELS)})')
+        if params['method'] == flatness.METHOD and self.flat is None:
+            raise ParameterError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)})')
 
     def _state(self, name, values, nan_ok, error):
         v = np.asarray(values, dtype=float).reshape(-1)
@@ -113,23 +125,28 @@ class Planner:
         if robot and robot != p['robot']:
             raise PlanRequestError(f'robot: this planner plans for {p["robot"]}, not {robot}')
         start = self.start if start is None or len(start) == 0 else self._state('start', start, False, PlanRequestError)
-        goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         method = method or p['method']
-        if method not in transcription.METHODS:
-            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(transcription.METHODS)}')
+        if method not in METHODS:
+            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(METHODS)}')
         knots = knots or p['knots']
         if not MIN_KNOTS <= knots <= p['max_knots']:
             raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
         configured_time = horizon is None or horizon == 0
         horizon = p['horizon'] if configured_time else float(horizon)
         if not np.isfinite(horizon) or horizon < 0:
-            raise PlanRequestError(f'horizon: must be > 0 s (0 = the configured {p["horizon"]} s); got {horizon}')
+            raise PlanRequestError(f'horizon: must be > 0 s (0 = the configured {p["robot"]} horizon, '
+                                   f'{p["horizon"]} s); got {horizon}')
+        if not 0 <= dense_samples <= MAX_DENSE:
+            raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
+        if method == flatness.METHOD:  # horizon 0 there: as fast as the limits allow, waypoints' own times
+            routed = goal is not None and 0 < len(goal) != self.model.nx
+            flat_horizon = 0.0 if free_final_time or (configured_time and routed) else horizon
+            return self._flat_plan(start, goal, flat_horizon, knots, dense_samples)
+        goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         free = p['free_final_time'] and configured_time if free_final_time is None else bool(free_final_time)
         if free and not p['time_bounds']:
             raise PlanRequestError(f'free_final_time: {p["robot"]} has no time_bounds configured; give a fixed '
                                    f'horizon instead (default {p["horizon"]} s)')
-        if not 0 <= dense_samples <= MAX_DENSE:
-            raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
         try:
             solver = self.solver_for(method, knots, free)
         except ValueError as e:
@@ -144,6 +161,18 @@ class Planner:
                    if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')
         dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
         return Plan(p['robot'], method, traj, bool(ok), message, dense)
+
+    def _flat_plan(self, start, goal, horizon, knots, dense_samples) -> Plan:
+        """A plan by differential flatness (no NLP); horizon 0: see FlatPlanner.plan."""
+        if self.flat is None:
+            raise PlanRequestError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)}), '
+                                   f'not {self.model.name}')
+        try:
+            traj, ok, message = self.flat.plan(start, goal, horizon, knots)
+        except flatness.RouteError as e:
+            raise PlanRequestError(str(e)) from e
+        dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
+        return Plan(self.p['robot'], flatness.METHOD, traj, ok, message, dense)
 
     def _reference(self, goal):
         """r = [goal (free components 0); zero control], for costs that weigh the distance to the goal."""

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .. import config, launch_args, problems
+from .. import config, launch_args, problems, tracking
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
 from ..nodes.parameters import ROS_OWN
@@ -132,6 +132,8 @@ def run(args) -> int:
     check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, args.params, settings) if recording else None
+    if args.video and what and what['model'].order == 1:
+        raise config.ParameterError(f'--video: renders joint positions; {args.robot} is a mobile base (not supported)')
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
         for node in launch_args.SIM_TIME_NODES:
             settings.setdefault(node, {}).setdefault('use_sim_time', 'true')
@@ -207,17 +209,31 @@ def report(args, recorder, what):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot = out / f'{args.robot}_{s["mode"]}.png'
-    plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
-             f'{args.robot} closed loop, {s["mode"]} mode',
-             None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'], what['angles'])
+    follows = path_following(recorder, model)
+    if follows:   # a mobile base along a planned path: x-y plot, tracking errors
+        s['tracking'] = tracking.errors(t, x, recorder.plan, follows)
+        tracking.plot_path(plot, t, x, tu, u, recorder.plan, follows, model.control_names,
+                           f'{args.robot} closed loop, {s["mode"]} mode')
+    else:
+        plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
+                 f'{args.robot} closed loop, {s["mode"]} mode',
+                 None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'], what['angles'])
     s['plot'] = str(plot)
     print(format_summary(s, what['section'], model, goal[what['watch']]))
+    if follows:
+        print(tracking.format_errors(s['tracking']))
     if args.summary:
         Path(args.summary).write_text(json.dumps(s, indent=1))
     if args.video:
         from sim_node.render import render_gif
         render_gif(config.resolve(nmpc['mjcf']), t, x[:, :model.nq], args.video)
         print(f'  video: {args.video}')
+
+
+def path_following(recorder, model):
+    """The time [s] from which a mobile base followed the recorded plan (the controller reports it), or None."""
+    starts = [float(r[2]['plan_start']) for r in recorder.reports if 'plan_start' in r[2]]
+    return starts[-1] if model.name == 'unicycle' and recorder.plan is not None and starts else None
 
 
 def format_summary(s, sec, model, target) -> str:
