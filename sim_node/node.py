@@ -23,13 +23,14 @@ from nmpc_ros.throttle import Throttle
 from . import mobile
 from .sim import CommandError, Pacer, Simulator
 
+TICK_S = 0.002  # the simulation advances (and takes commands) in ticks of this much sim time [s]
+
 SCHEMA = [
     Param('robot', 'str', '', 'robot name (informational here)'),
     Param('mjcf', 'str', None, 'MJCF model file, absolute or relative to the config folder'),
     Param('real_time_factor', 'float', 1.0, 'sim seconds per wall second; 0 = as fast as possible', non_negative),
     Param('publish_rate', 'float', 100.0, '/joint_states rate [Hz of sim time]', positive),
-    Param('clock_rate', 'float', 100.0, '/clock rate [Hz of sim time]; the simulation advances in ticks of 1/clock_rate',
-          positive),
+    Param('clock_rate', 'float', 100.0, '/clock rate [Hz of sim time]', positive),
     Param('command_timeout', 'float', 0.5, 'efforts drop to zero this long after the last command [s]', positive),
     Param('initial_qpos', 'floats', [], 'initial joint positions, joint order (default zeros)'),
     Param('initial_qvel', 'floats', [], 'initial joint velocities, joint order (default zeros)'),
@@ -45,7 +46,8 @@ class SimNode(ConfiguredNode):
         self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
                              {b: float(f) for b, f in p['body_mass_scale'].items()}, p['initial_pose'])
         self.publish_period = 1.0 / p['publish_rate']
-        self.steps_per_tick = max(1, round(1.0 / (p['clock_rate'] * self.sim.timestep)))
+        self.steps_per_tick = max(1, round(TICK_S / self.sim.timestep))  # a command applies within a tick
+        self.clock_period, self.next_clock = 1.0 / p['clock_rate'], 0.0
         self.push_body = p['push_body'] or self.sim.model.body(1).name
         self.push_duration = p['push_duration']
         self.lock = threading.Lock()
@@ -76,7 +78,9 @@ class SimNode(ConfiguredNode):
                 if t >= self.next_publish - 1e-9:
                     state = self.sim.state()
                     self.next_publish = max(self.next_publish + self.publish_period, t)
-            self.clock_pub.publish(Clock(clock=time_msg(t)))
+            if t >= self.next_clock - 1e-9:
+                self.clock_pub.publish(Clock(clock=time_msg(t)))
+                self.next_clock = max(self.next_clock + self.clock_period, t)
             if state is not None:
                 msg = JointState(name=list(state.names), position=state.position.tolist(),
                                  velocity=state.velocity.tolist(), effort=state.effort.tolist())

@@ -148,9 +148,9 @@ class Simulator:
 
         Raises CommandError for a robot without a diff-drive base or a non-finite value (command kept)."""
         if self.drive is None:
-            raise CommandError('this robot has no diff-drive base')
+            raise CommandError('this robot has no diff-drive base', 'no base')
         if not (np.isfinite(v) and np.isfinite(omega)):
-            raise CommandError(f'twist is not finite: linear.x {v}, angular.z {omega}')
+            raise CommandError(f'twist is not finite: linear.x {v}, angular.z {omega}', 'non-finite')
         return self.set_command(self.drive.wheel_speeds(v, omega))
 
     def push(self, body: str, force, torque=(0.0, 0.0, 0.0), duration: float = 0.1):

@@ -1,5 +1,8 @@
 """The ``nmpc-ros`` command line against real node processes: echo, topics, launch; and the launch file."""
 import filecmp
+import json
+import os
+import shutil
 import py_compile
 import sys
 import time
@@ -119,3 +122,27 @@ def test_launch_file_compiles_and_is_installed(tmp_path):
     py_compile.compile(str(LAUNCH_FILE), doraise=True, cfile=str(tmp_path / 'launch.pyc'))
     installed = Path(sys.prefix) / 'share' / 'nmpc_ros' / 'launch' / LAUNCH_FILE.name
     assert installed.is_file() and filecmp.cmp(installed, LAUNCH_FILE, shallow=False)
+
+
+def test_the_cli_reads_the_config_folder_it_is_given(tmp_path):
+    """Issue 7.11: edits to a config folder take effect at once (make sets NMPC_ROS_CONFIG to the
+    checkout's config/; here a copy with other knots)."""
+    folder = tmp_path / 'config'
+    shutil.copytree(REPO / 'config', folder)
+    path = folder / 'cartpole.yaml'
+    path.write_text(path.read_text().replace('    knots: 50\n', '    knots: 20\n'))
+    out = tmp_path / 'plan.json'
+    env = dict(os.environ, NMPC_ROS_CONFIG=str(folder))
+    r = run(cli('plan', '--robot', 'cartpole', '--json', out), env=env, timeout=120.0)
+    assert r.returncode == 0, r.stderr
+    assert len(json.loads(out.read_text())['t']) == 21
+
+
+def test_video_is_refused_before_anything_starts_when_rendering_cannot_work(tmp_path):
+    """Issue 7.8: a renderer that cannot start (here: GLFW without a display) is found before the run."""
+    env = {k: v for k, v in os.environ.items() if k != 'DISPLAY'}
+    env['MUJOCO_GL'] = 'glfw'
+    r = run(cli('launch', '--robot', 'cartpole', '--duration', 5, '--video', tmp_path / 'x.gif'), env=env,
+            cwd=tmp_path, timeout=60.0)
+    assert r.returncode == 2 and 'off-screen rendering does not work here' in r.stderr, r.stderr
+    assert '[sim_node]' not in r.stdout and 'Traceback' not in r.stderr

@@ -230,3 +230,13 @@ def test_parameters_that_do_not_fit_the_model_are_refused():
         safe_loop(safe_command=[0.0, 0.0])
     with pytest.raises(config.ParameterError, match='tvlqr mode needs tvlqr_Q'):
         safe_loop(mode='tvlqr', tvlqr_Q=[])
+
+
+def test_diagnostics_figures_state_their_unit_in_the_key():
+    """Issue 7.12: one unit per figure, named in its key (ms for times, Hz for rates)."""
+    loop = safe_loop()
+    for k in range(3):
+        loop.step(0.02 * k, np.zeros(4), 0.0, 0.02 * k)
+    report = loop.report()
+    assert {'solve_times_ms', 'solve_time_median_ms', 'solve_time_max_ms', 'rate_hz'} <= set(report)
+    assert 0 < report['solve_time_median_ms'] < 1000 and report['rate_hz'] == pytest.approx(50.0)

@@ -6,7 +6,7 @@ import pytest
 
 from cases import planner_for
 from nmpc_ros import planner
-from nmpc_ros.flatness.unicycle import Drive, Turn
+from nmpc_ros.flatness.unicycle import Turn
 
 STEP = 1e-3   # [s] RK4 step (aligned with the plan's phases)
 

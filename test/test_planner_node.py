@@ -112,3 +112,11 @@ def test_cli_service_mode_passes_the_planners_refusal_on(ros, planner_proc, args
             timeout=60.0)
     assert r.returncode == 1 and words in r.stderr, r.stderr
     assert 'Traceback' not in r.stderr and 'reshape' not in r.stderr
+
+
+def test_cli_shows_the_progress_of_a_long_plan(ros, planner_proc):
+    """Issue 8: a solve running past --progress seconds prints its iterations (here from the start),
+    through the planner's action."""
+    r = run(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0), timeout=60.0)
+    assert r.returncode == 0 and 'iteration 0: objective' in r.stderr and 'constraint violation' in r.stderr, \
+        r.stderr

@@ -30,12 +30,29 @@ def add_parser(sub):
     p.add_argument('--json', metavar='FILE', help='write the result as JSON')
     p.add_argument('--plot', metavar='FILE', help='write a PNG of states and controls against time')
     p.add_argument('--service', action='store_true', help='ask the running planner node instead of solving here')
-    p.add_argument('--service-name', default='/planner_node/plan_trajectory', help='service to call with --service')
+    p.add_argument('--service-name', default='/planner_node/plan_trajectory',
+                   help='with --service: the planner\'s action (the service\'s twin) to ask; it reports progress')
     p.add_argument('--wait', type=float, default=10.0, help='with --service: how long to wait for it [s]')
+    p.add_argument('--progress', type=float, default=1.0, metavar='SECONDS',
+                   help='print the solver\'s iterations of a solve running longer than this (default 1 s)')
     p.add_argument('--execute', metavar='CONTROLLER', nargs='?', const='/nmpc_node',
                    help='hand a successful plan to the running controller (default /nmpc_node) on its ~/plan '
                         'topic: it follows the plan if it starts near the current state (track/tvlqr/open_loop modes)')
     p.set_defaults(run=run)
+
+
+def progress(after: float = 1.0, every: float = 0.5):
+    """A solver listener that prints the iterations of a solve taking longer than ``after`` s (stderr),
+    at most every ``every`` s."""
+    last = [0.0]
+
+    def listener(iteration, objective, violation, elapsed):
+        if elapsed >= after and elapsed - last[0] >= every:
+            last[0] = elapsed
+            print(f'  iteration {iteration}: objective {objective:.6g}, constraint violation {violation:.2e} '
+                  f'({elapsed:.1f} s)', file=sys.stderr, flush=True)
+        return False
+    return listener
 
 
 def run(args) -> int:
@@ -51,7 +68,7 @@ def run(args) -> int:
     if args.service:
         from . import service_call
         try:
-            result = service_call.plan(args.service_name, request, dense, args.wait)
+            result = service_call.plan(args.service_name, request, dense, args.wait, progress(args.progress))
         except TimeoutError as e:
             print(e, file=sys.stderr)
             return 1
@@ -60,7 +77,7 @@ def run(args) -> int:
             return 1
     else:
         try:
-            plan = planner.Planner(cfg).plan(dense_samples=dense, **request)
+            plan = planner.Planner(cfg).plan(dense_samples=dense, listener=progress(args.progress), **request)
         except planner.PlanRequestError as e:
             print(f'invalid request: {e}', file=sys.stderr)
             return 1

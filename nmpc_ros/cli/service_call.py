@@ -10,26 +10,34 @@ from ..nodes.messages import trajectory_arrays, trajectory_msg
 from .graph import cli_node
 
 
-def plan(service: str, request: dict, dense_samples: int, wait: float) -> dict:
+def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None) -> dict:
     """The planner's answer to ``request`` (start, goal: None = the node's default; horizon None = the
     node's; free_final_time None = the node's choice; knots, method, robot) as a dict with success,
     message, t, x, u, cost, solve_time_s, iterations, dense (t empty when the planner refused).
 
-    Raises TimeoutError if the service is not there within ``wait`` s.
+    Asked through planner_node's action ``name`` (the service's twin), so that ``listener(iteration,
+    objective, violation, elapsed)`` hears its progress. Raises TimeoutError if it is not there within
+    ``wait`` s.
     """
-    from nmpc_interfaces.srv import PlanTrajectory
+    from nmpc_interfaces.action import PlanTrajectory
+    from rclpy.action import ActionClient
     rclpy.init()
     node = cli_node('plan')
     try:
-        client = node.create_client(PlanTrajectory, service)
-        if not client.wait_for_service(timeout_sec=wait):
-            raise TimeoutError(f'service {service} is not available (is planner_node running?)')
-        future = client.call_async(PlanTrajectory.Request(
+        client = ActionClient(node, PlanTrajectory, name)
+        if not client.wait_for_server(timeout_sec=wait):
+            raise TimeoutError(f'{name} is not available (is planner_node running?)')
+        goal = PlanTrajectory.Goal(
             start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon'] or 0.0),
             free_final_time=bool(request['free_final_time']), knots=request['knots'], method=request['method'],
-            dense_samples=dense_samples, robot=request['robot'] or ''))
-        rclpy.spin_until_future_complete(node, future)
-        res = future.result()
+            dense_samples=dense_samples, robot=request['robot'] or '')
+        f = (lambda m: listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
+                                m.feedback.elapsed)) if listener else None
+        sent = client.send_goal_async(goal, feedback_callback=f)
+        rclpy.spin_until_future_complete(node, sent)
+        result = sent.result().get_result_async()
+        rclpy.spin_until_future_complete(node, result)
+        res = result.result().result
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

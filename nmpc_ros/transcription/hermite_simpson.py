@@ -8,7 +8,6 @@ Interpolation: state cubic (Hermite through x_k with slopes f_k, f_m, f_{k+1}), 
 through u_k, u_m, u_{k+1}.
 """
 import casadi as ca
-import numpy as np
 
 from .base import Transcription
 

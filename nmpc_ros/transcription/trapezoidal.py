@@ -3,7 +3,6 @@ x_{k+1} - x_k = h/2 (f_k + f_{k+1}), running cost by the trapezoid rule.
 
 Interpolation: control linear; state quadratic, x(t) = x_k + f_k τ + τ²/(2h) (f_{k+1} - f_k), τ = t - t_k.
 """
-import numpy as np
 
 from .base import Transcription
 
