@@ -1,0 +1,106 @@
+"""Derivatives of the discretized OCP from its CasADi model: exact, one call over the whole horizon.
+
+Stage k maps (x_k, u_k) to x_{k+1} = F(x_k, u_k) and its cost l_k, both by the OCP's integrator over
+h = T/N (u held constant), exactly as the shooting transcriptions discretize the OCP. Every function
+here is a CasADi function mapped over the N stages (``Function.map``/``mapaccum``), so one evaluation is
+one call, not a Python loop over knots.
+"""
+import casadi as ca
+import numpy as np
+
+from .. import integrators
+from ..ocp import bound_violation
+from .compiled import Compiled
+
+
+def running_cost(ocp):
+    """(x, u, r) -> L as a CasADi expression builder, with the soft state-bound penalty when the OCP has one."""
+    def L(x, u, r):
+        value = ocp.stage_cost(x, u, r)
+        if ocp.state_bound_penalty > 0:
+            value += ocp.state_bound_penalty * bound_violation(x, ocp.x_lb, ocp.x_ub)
+        return value
+    return L
+
+
+def terminal_function(ocp) -> ca.Function:
+    """(x (nx,), r (nr,)) -> (Φ, ∂Φ/∂x (nx,), ∂²Φ/∂x² (nx, nx)); zeros when the OCP has no terminal cost."""
+    x, r = ca.SX.sym('x', ocp.model.nx), ca.SX.sym('r', ocp.nr)
+    phi = ocp.terminal_cost(x, r) if ocp.terminal_cost is not None else ca.SX(0)
+    H, g = ca.hessian(phi, x)
+    return ca.Function('terminal', [x, r], [phi, g, H])
+
+
+class CasadiDerivatives:
+    """The discretized OCP and its derivatives from the CasADi model.
+
+    second_order: also provide F's second derivatives (DDP); iLQR needs only the first.
+    jit: compile the horizon functions to machine code (cached; see ``compiled``).
+    """
+
+    name = 'casadi'
+
+    def __init__(self, ocp, N: int, integrator: str = 'rk4', steps: int = 1, second_order: bool = False,
+                 jit: bool = True):
+        m = ocp.model
+        nx, nu, nz = m.nx, m.nu, m.nx + m.nu
+        self.N, self.second_order = N, second_order
+        x, u, r, h = ca.SX.sym('x', nx), ca.SX.sym('u', nu), ca.SX.sym('r', ocp.nr), ca.SX.sym('h')
+        L = running_cost(ocp)
+        step = integrators.get(integrator)
+        F, q = step(lambda x_, u_: (m.f(x_, u_), L(x_, u_, r)), x, u, h, steps)
+        flow, _ = step(lambda x_, u_: (m.f(x_, u_), 0), x, u, h, steps)
+        self._flow = ca.Function('flow', [x, u, h], [flow])
+        z = ca.vertcat(x, u)
+        qzz, qz = ca.hessian(q, z)
+        outputs = [ca.jacobian(F, z), qz, qzz]
+        if second_order:  # row i: the Hessian of F_i, (nz·nz)
+            outputs.append(ca.vertcat(*[ca.reshape(ca.hessian(F[i], z)[0], 1, nz * nz) for i in range(nx)]))
+        mapped = ca.Function('stage_derivatives', [x, u, r, h], outputs).map(N)
+        Xs, Us, Rs, hs = ca.MX.sym('X', nx, N), ca.MX.sym('U', nu, N), ca.MX.sym('R', ocp.nr, N), ca.MX.sym('h')
+        self._derivatives = Compiled(ca.Function('derivatives', [Xs, Us, Rs, hs], mapped(Xs, Us, Rs, ca.repmat(hs, 1, N))),
+                                     jit)
+        # One stage of the forward pass: the feedback law, clipped to the bounds, then the integrator.
+        X, U, kff, K = ca.SX.sym('X', nx), ca.SX.sym('U', nu), ca.SX.sym('k', nu), ca.SX.sym('K', nu, nx)
+        alpha, lo, hi = ca.SX.sym('alpha'), ca.SX.sym('lo', nu), ca.SX.sym('hi', nu)
+        u_new = ca.fmin(ca.fmax(U + alpha * kff + K @ (x - X), lo), hi)
+        F_new, q_new = ca.substitute([F, q], [u], [u_new])
+        closed = ca.Function('stage', [x, X, U, kff, ca.reshape(K, nu * nx, 1), r, alpha, h, lo, hi],
+                             [F_new, u_new, q_new])
+        accumulated = closed.mapaccum('stages', N)
+        x0, ks, Ks = ca.MX.sym('x0', nx), ca.MX.sym('k', nu, N), ca.MX.sym('K', nu * nx, N)
+        a, lo_, hi_ = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu)
+        rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731
+        self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, a, hs, lo_, hi_], accumulated(
+            x0, Xs, Us, ks, Ks, Rs, rep(a), rep(hs), rep(lo_), rep(hi_))), jit)
+        self.terminal = Compiled(terminal_function(ocp), jit)
+        self.nx, self.nu, self.nz = nx, nu, nz
+
+    def rollout(self, x0, X, U, k, K, alpha, R, h, u_lb, u_ub):
+        """Stage by stage u_k = clip(U_k + α k_k + K_k (x_k - X_k)), x_{k+1} = F(x_k, u_k).
+
+        x0 (nx,); X (N+1, nx), U (N, nu) the nominal; k (N, nu), K (N, nu, nx); R (N+1, nr) references.
+        Returns states (N+1, nx), controls (N, nu) and stage costs (N,).
+        """
+        N = self.N
+        Xs, Us, q = self._rollout(x0, X[:N].T, U.T, k.T, K.transpose(0, 2, 1).reshape(N, -1).T, R[:N].T, alpha, h,
+                                  u_lb, u_ub)
+        return np.vstack([x0, Xs.T]), Us.T, q.ravel()
+
+    def derivatives(self, X, U, R, h) -> dict:
+        """Along the nominal (X (N+1, nx), U (N, nu)): fx (N, nx, nx), fu (N, nx, nu), lx (N, nx), lu (N, nu),
+        lxx (N, nx, nx), luu (N, nu, nu), lux (N, nu, nx) and, second order, fzz (N, nx, nz, nz)."""
+        N, nx, nz = self.N, self.nx, self.nz
+        out = self._derivatives(X[:N].T, U.T, R[:N].T, h)
+        Fz = out[0].reshape(nx, N, nz).transpose(1, 0, 2)
+        qz = out[1].T
+        qzz = out[2].reshape(nz, N, nz).transpose(1, 0, 2)
+        d = {'fx': Fz[:, :, :nx], 'fu': Fz[:, :, nx:], 'lx': qz[:, :nx], 'lu': qz[:, nx:],
+             'lxx': qzz[:, :nx, :nx], 'luu': qzz[:, nx:, nx:], 'lux': qzz[:, nx:, :nx]}
+        if self.second_order:
+            d['fzz'] = out[3].reshape(nx, N, nz, nz).transpose(1, 0, 2, 3)
+        return d
+
+    def flow(self, x, u, tau):
+        """States reached from x (M, nx) under u (M, nu) held for tau (M,) [s]: (M, nx)."""
+        return np.array(self._flow.map(len(tau))(x.T, u.T, np.asarray(tau)[None, :])).T
