@@ -7,14 +7,16 @@ from typing import Optional
 
 import numpy as np
 
-from . import config, problems, transcription
+from . import config, ddp, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of
+from .ddp import planning as ddp_planning
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
-SCHEMA = problems.PROBLEM_SCHEMA + [
-    Param('method', 'str', 'hermite_simpson', 'default transcription: ' + ', '.join(transcription.METHODS),
-          one_of(*transcription.METHODS)),
+METHODS = tuple(transcription.METHODS) + ddp.METHODS  # the transcriptions, then iLQR/DDP (nmpc_ros/ddp)
+
+SCHEMA = problems.PROBLEM_SCHEMA + ddp_planning.SCHEMA + [
+    Param('method', 'str', 'hermite_simpson', 'default method: ' + ', '.join(METHODS), one_of(*METHODS)),
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
     Param('horizon', 'float', 2.0, 'default final time [s]; 0 = free final time within time_bounds', non_negative),
@@ -92,6 +94,9 @@ class Planner:
             p = self.p
             ocp = problems.build_ocp(self.model, p, terminal_constraint=True, free_time=free_time,
                                      T_bounds=p['time_bounds'] if free_time else (0.0, np.inf))
+            if method in ddp.METHODS:
+                self._solvers[key] = ddp_planning.solver(ocp, p, method, knots)
+                return self._solvers[key]
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
                                       degree=p['radau_degree'])
             self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p))
@@ -106,8 +111,8 @@ class Planner:
         start = self.start if start is None or len(start) == 0 else self._state('start', start, False, PlanRequestError)
         goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         method = method or p['method']
-        if method not in transcription.METHODS:
-            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(transcription.METHODS)}')
+        if method not in METHODS:
+            raise PlanRequestError(f'method: unknown {method!r}; known: {", ".join(METHODS)}')
         knots = knots or p['knots']
         if not MIN_KNOTS <= knots <= p['max_knots']:
             raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
@@ -130,7 +135,8 @@ class Planner:
                             guess=self._guess(start, goal, T_guess, solver.transcription.ocp))
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
-                   if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')
+                   if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '
+                   f'after {traj.iterations} iterations')
         dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
         return Plan(p['robot'], method, traj, bool(ok), message, dense)
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import planner, problems
 from ..plotting import plot_trajectory
-from ..transcription import METHODS
+from ..planner import METHODS
 
 DENSE_PLOT = 400
 JSON_KEYS = ('success', 'method', 'robot', 't', 'x', 'u', 'cost', 'solve_time_s', 'iterations')
@@ -19,7 +19,7 @@ JSON_KEYS = ('success', 'method', 'robot', 't', 'x', 'u', 'cost', 'solve_time_s'
 def add_parser(sub):
     p = sub.add_parser('plan', help='optimize a trajectory (in-process, or --service through planner_node)')
     p.add_argument('--robot', default='cartpole', help='config/<robot>.yaml (default cartpole)')
-    p.add_argument('--method', choices=sorted(METHODS), help='transcription (default: the config\'s)')
+    p.add_argument('--method', choices=sorted(METHODS), help='transcription or ilqr/ddp (default: the config\'s)')
     p.add_argument('--knots', type=int, help='number of intervals N (default: the config\'s)')
     time = p.add_mutually_exclusive_group()
     time.add_argument('--horizon', type=float, help='final time T [s] (default: the config\'s)')

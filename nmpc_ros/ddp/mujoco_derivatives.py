@@ -3,7 +3,9 @@ only by its MJCF file, the way MuJoCo MPC linearizes its plants.
 
 Stage k holds u_k for h = T/N, i.e. n = h / timestep steps of the MJCF's own integrator and timestep
 (not the OCP's RK4 over h); the Jacobians of one stage are the chain rule over its n steps, each by
-finite differences. The cost (not in the MJCF) comes from the OCP: l_k = h·L(x_k, u_k, r_k), the
+finite differences. MuJoCo cannot differentiate its RK4 step: for an RK4 model the Jacobians are those
+of the semi-implicit Euler step at the same state and timestep (first-order accurate in the timestep),
+while the rollouts, and so the plan, use RK4. The cost (not in the MJCF) comes from the OCP: l_k = h·L(x_k, u_k, r_k), the
 rectangle rule at the knot (exact for a cost on u alone, as u is constant on the stage). Only first
 derivatives of the dynamics: iLQR, not DDP.
 """
@@ -29,6 +31,10 @@ class MujocoDerivatives:
         self.mj = mujoco.MjModel.from_xml_path(str(mjcf))
         self.data = mujoco.MjData(self.mj)
         mj = self.mj
+        self.mj_fd = mujoco.MjModel.from_xml_path(str(mjcf))
+        if mj.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            self.mj_fd.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+        self.data_fd = mujoco.MjData(self.mj_fd)
         slide_hinge = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
         if any(int(t) not in slide_hinge for t in mj.jnt_type) or mj.na:
             raise ValueError(f'{mjcf}: MuJoCo derivatives support slide and hinge joints without activations')
@@ -96,7 +102,9 @@ class MujocoDerivatives:
             self._set(X[i], U[i])
             Phi, Gam = np.eye(nx), np.zeros((nx, nu))
             for _ in range(n):
-                mujoco.mjd_transitionFD(self.mj, self.data, EPS, False, A, B, None, None)
+                d, fd = self.data, self.data_fd
+                fd.qpos[:], fd.qvel[:], fd.ctrl[:] = d.qpos, d.qvel, d.ctrl
+                mujoco.mjd_transitionFD(self.mj_fd, fd, EPS, False, A, B, None, None)
                 a, b = A[np.ix_(rows, rows)], B[rows]
                 Phi, Gam = a @ Phi, a @ Gam + b
                 mujoco.mj_step(self.mj, self.data)

@@ -27,7 +27,7 @@ class Options:
 
     max_iterations: int = 1000      # inner iterations over all outer ones
     max_outer: int = 30
-    cost_tolerance: float = 1e-9    # inner loop: predicted decrease < this·(1 + |J|), at the end
+    cost_tolerance: float = 1e-7    # inner loop: predicted decrease < this·(1 + |J|), at the end
     first_cost_tolerance: float = 1e-2  # ... in the first outer iteration, then ever tighter
     cost_tolerance_decrease: float = 0.1
     constraint_tolerance: float = 1e-6  # outer loop: largest bound violation
