@@ -31,10 +31,9 @@ class MujocoDerivatives:
         self.mj = mujoco.MjModel.from_xml_path(str(mjcf))
         self.data = mujoco.MjData(self.mj)
         mj = self.mj
-        self.mj_fd = mujoco.MjModel.from_xml_path(str(mjcf))
-        if mj.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
-            self.mj_fd.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-        self.data_fd = mujoco.MjData(self.mj_fd)
+        self._integrator = mj.opt.integrator
+        rk4 = mj.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+        self._fd_integrator = mujoco.mjtIntegrator.mjINT_EULER if rk4 else mj.opt.integrator
         slide_hinge = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
         if any(int(t) not in slide_hinge for t in mj.jnt_type) or mj.na:
             raise ValueError(f'{mjcf}: MuJoCo derivatives support slide and hinge joints without activations')
@@ -96,16 +95,17 @@ class MujocoDerivatives:
         nv = self.mj.nv
         A, B = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nu))
         rows = self._rows
+        identity = np.array_equal(rows, np.arange(2 * nv))
         fx, fu = np.empty((N, nx, nx)), np.empty((N, nx, nu))
         mujoco.mj_resetData(self.mj, self.data)
         for i in range(N):
             self._set(X[i], U[i])
             Phi, Gam = np.eye(nx), np.zeros((nx, nu))
             for _ in range(n):
-                d, fd = self.data, self.data_fd
-                fd.qpos[:], fd.qvel[:], fd.ctrl[:] = d.qpos, d.qvel, d.ctrl
-                mujoco.mjd_transitionFD(self.mj_fd, fd, EPS, False, A, B, None, None)
-                a, b = A[np.ix_(rows, rows)], B[rows]
+                self.mj.opt.integrator = self._fd_integrator
+                mujoco.mjd_transitionFD(self.mj, self.data, EPS, False, A, B, None, None)
+                self.mj.opt.integrator = self._integrator
+                a, b = (A, B) if identity else (A[np.ix_(rows, rows)], B[rows])
                 Phi, Gam = a @ Phi, a @ Gam + b
                 mujoco.mj_step(self.mj, self.data)
             fx[i], fu[i] = Phi, Gam

@@ -124,20 +124,22 @@ class DDPSolver:
         zeros_k, zeros_K = np.zeros((N, nu)), np.zeros((N, nu, nx))
         X, U, q = self.provider.rollout(x0, np.zeros((N + 1, nx)), U, zeros_k, zeros_K, 0.0, R, h, ocp.u_lb, ocp.u_ub)
         budget = opt.max_iterations if max_iterations is None else max_iterations
-        iterations, status, converged = 0, '', False
+        iterations, status, converged, policy = 0, '', False, None
         tolerance = opt.cost_tolerance if not al.active else max(opt.cost_tolerance, opt.first_cost_tolerance)
         for _ in range(opt.max_outer if al.active else 1):
-            X, U, q, inner, status, converged = self._inner(x0, X, U, q, R, h, al, budget - iterations, tolerance)
+            X, U, q, inner, status, converged, policy = self._inner(x0, X, U, q, R, h, al, budget - iterations,
+                                                                    tolerance, policy)
             iterations += inner
             violation = al.violation(X)
             if not np.all(np.isfinite(X)) or not np.all(np.isfinite(U)):
                 status, converged = 'diverged (non-finite states or controls)', False
                 break
-            status = ''
             if converged and violation <= opt.constraint_tolerance and tolerance <= opt.cost_tolerance:
                 break
             if iterations >= budget or not converged:
+                status = status or f'iteration limit {budget} reached'
                 break
+            status = ''
             al.update(X)
             tolerance = max(opt.cost_tolerance, tolerance * opt.cost_tolerance_decrease)
         violation = al.violation(X)
@@ -152,13 +154,14 @@ class DDPSolver:
         u = np.vstack([U, U[-1:]])
         return Trajectory(t=np.linspace(0.0, T, N + 1), x=X, u=u, cost=cost, success=bool(success), status=status,
                           iterations=iterations, solve_time=time.perf_counter() - start,
-                          transcription=self.transcription, raw={'violation': violation})
+                          transcription=self.transcription,
+                          raw={'violation': violation, 'gains': None if policy is None else policy.K})
 
     def _total(self, X, q, R, al):
         return float(np.sum(q)) + self.provider.terminal(X[-1], R[-1])[0].item() + al.value(X)
 
-    def _inner(self, x0, X, U, q, R, h, al, budget, tolerance):
-        """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged)."""
+    def _inner(self, x0, X, U, q, R, h, al, budget, tolerance, policy):
+        """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged, last policy)."""
         ocp, opt = self.ocp, self.options
         J = self._total(X, q, R, al)
         rho, delta = 0.0, 1.0
@@ -178,9 +181,10 @@ class DDPSolver:
                 delta = max(2.0, 2.0 * delta)
                 rho = max(opt.rho_min, rho * delta)
                 if rho > opt.rho_max:
-                    return X, U, q, it, f'regularization exceeded {opt.rho_max:g} (Q_uu not positive definite)', False
+                    return X, U, q, it, f'regularization exceeded {opt.rho_max:g} (Q_uu not positive definite)', False, \
+                        None
             if -policy.expected(1.0) <= tolerance * (1 + abs(J)):
-                return X, U, q, it, '', True
+                return X, U, q, it, '', True, policy
             for alpha in STEP_LENGTHS:
                 Xn, Un, qn = self.provider.rollout(x0, X, U, policy.k, policy.K, alpha, R, h, ocp.u_lb, ocp.u_ub)
                 Jn = self._total(Xn, qn, R, al)
@@ -190,9 +194,9 @@ class DDPSolver:
                 delta = max(2.0, 2.0 * delta)
                 rho = max(opt.rho_min, rho * delta)
                 if rho > opt.rho_max:
-                    return X, U, q, it + 1, 'line search failed at the largest regularization', False
+                    return X, U, q, it + 1, 'line search failed at the largest regularization', False, policy
                 continue
             X, U, q, J, k_prev = Xn, Un, qn, Jn, policy.k
             delta = min(0.5, delta / 2.0)
             rho = rho * delta if rho * delta > opt.rho_min else 0.0
-        return X, U, q, max(budget, 0), f'iteration limit {budget} reached', False
+        return X, U, q, max(budget, 0), f'iteration limit {budget} reached', False, policy
