@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import settings
+from .ilqr_mpc import ILQRMPC
 from .nmpc import NMPC
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
@@ -62,7 +63,8 @@ class ControlLoop:
         self.track_angles = AngleTracker(self.angles)
         self.nmpc = None
         if self.mode in ('setpoint', 'track'):
-            self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
+            controller = ILQRMPC if params['solver'] == 'ilqr' else NMPC
+            self.nmpc = controller(model, params, params['horizon_steps'], params['dt'], params['method'])
         self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None

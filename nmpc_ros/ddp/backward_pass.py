@@ -18,12 +18,15 @@ from .compiled import Compiled
 
 @dataclass
 class Policy:
-    """Feedforward k (N, nu), gains K (N, nu, nx), and the expected cost change ΔJ(α) = α dV1 + α² dV2."""
+    """Feedforward k (N, nu), gains K (N, nu, nx), and the expected cost change ΔJ(α) = α dV1 + α² dV2.
+    K_unclamped (N, nu, nx): the gains as if no control were at a bound (-Q_uu⁻¹ Q_ux), for tracking a
+    solution from a nearby state (a clamped control has no feedback in K)."""
 
     k: np.ndarray
     K: np.ndarray
     dV1: float
     dV2: float
+    K_unclamped: np.ndarray
 
     def expected(self, alpha: float) -> float:
         return alpha * self.dV1 + alpha ** 2 * self.dV2
@@ -54,8 +57,10 @@ def _stage(nx, nu, second_order) -> ca.Function:
     Vxx_new = Qxx + K.T @ Quu @ K + K.T @ Qux + Qux.T @ K
     Vxx_new = (Vxx_new + Vxx_new.T) / 2
     inputs = [V, A, B, lx, lu, lxx, luu, lux] + ([fzz] if second_order else []) + [U, lo, hi, rho, warm]
+    K_unclamped = -ca.solve(Quu + rho * ca.SX.eye(nu), Qux)
     return ca.Function('stage', inputs, [ca.vertcat(Vx_new, ca.reshape(Vxx_new, nx * nx, 1)), k,
-                                         ca.reshape(K, nu * nx, 1), ca.dot(k, Qu), 0.5 * ca.dot(k, Quu @ k), ok])
+                                         ca.reshape(K, nu * nx, 1), ca.dot(k, Qu), 0.5 * ca.dot(k, Quu @ k), ok,
+                                         ca.reshape(K_unclamped, nu * nx, 1)])
 
 
 def _columns(a):
@@ -93,4 +98,5 @@ class BackwardPass:
         ok = out[5].ravel()
         if not np.all(ok > 0.5) or not (np.all(np.isfinite(k)) and np.all(np.isfinite(K))):
             return None
-        return Policy(k, K, float(out[3].sum()), float(out[4].sum()))
+        Ku = out[6].T[::-1].reshape(N, nx, nu).transpose(0, 2, 1)
+        return Policy(k, K, float(out[3].sum()), float(out[4].sum()), Ku)

@@ -105,11 +105,13 @@ class DDPSolver:
         return np.clip(np.nan_to_num(U), ocp.u_lb, ocp.u_ub)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
-              max_iterations: int = None) -> Trajectory:
+              max_iterations: int = None, feedback=None) -> Trajectory:
         """As OCPSolver.solve: from x0 (nx,) over the horizon T [s] (required), the goal bounds (nx,),
         reference (nr,) or (N+1, nr), initial controls from ``warm`` (a Trajectory) or ``guess``
-        (t, x, u, T; only u is used: the states are its rollout), else zero. max_iterations caps the
-        inner iterations (e.g. 1-3 per control step for real-time iteration)."""
+        (t, x, u, T; only u is used: the states are its rollout), else zero. feedback: (X (N+1, nx),
+        K (N, nu, nx)) makes the initial rollout u_k = U_k + K_k (x_k - X_k), e.g. a previous solution's
+        gains, so that it stays near that solution from a nearby x0 (an open-loop rollout of an unstable
+        system drifts away). max_iterations caps the inner iterations (real-time iteration)."""
         if T is None or not T > 0:
             raise ValueError(f'{self.method}: needs a horizon T > 0 s')
         ocp, N, opt = self.ocp, self.N, self.options
@@ -121,8 +123,8 @@ class DDPSolver:
         al = AugmentedLagrangian(*self._bounds(goal_lb, goal_ub), opt.penalty)
         U = self._controls(T, guess, warm)
         nx, nu = ocp.model.nx, ocp.model.nu
-        zeros_k, zeros_K = np.zeros((N, nu)), np.zeros((N, nu, nx))
-        X, U, q = self.provider.rollout(x0, np.zeros((N + 1, nx)), U, zeros_k, zeros_K, 0.0, R, h, ocp.u_lb, ocp.u_ub)
+        X, K = (np.zeros((N + 1, nx)), np.zeros((N, nu, nx))) if feedback is None else feedback
+        X, U, q = self.provider.rollout(x0, X, U, np.zeros((N, nu)), K, 0.0, R, h, ocp.u_lb, ocp.u_ub)
         budget = opt.max_iterations if max_iterations is None else max_iterations
         iterations, status, converged, policy = 0, '', False, None
         tolerance = opt.cost_tolerance if not al.active else max(opt.cost_tolerance, opt.first_cost_tolerance)
@@ -155,7 +157,8 @@ class DDPSolver:
         return Trajectory(t=np.linspace(0.0, T, N + 1), x=X, u=u, cost=cost, success=bool(success), status=status,
                           iterations=iterations, solve_time=time.perf_counter() - start,
                           transcription=self.transcription,
-                          raw={'violation': violation, 'gains': None if policy is None else policy.K})
+                          raw={'violation': violation, 'gains': None if policy is None else policy.K,
+                               'tracking_gains': None if policy is None else policy.K_unclamped})
 
     def _total(self, X, q, R, al):
         return float(np.sum(q)) + self.provider.terminal(X[-1], R[-1])[0].item() + al.value(X)
