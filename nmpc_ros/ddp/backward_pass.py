@@ -32,9 +32,9 @@ class Policy:
         return alpha * self.dV1 + alpha ** 2 * self.dV2
 
 
-def _stage(nx, nu, second_order) -> ca.Function:
+def _stage(nx, nu, second_order, bounded) -> ca.Function:
     """(V = [V_x; vec V_xx] at k+1, stage derivatives, U_k, bounds, ρ, warm start) -> (V at k, k_k, vec K_k,
-    dV1, dV2, ok)."""
+    dV1, dV2, ok, vec K_unclamped). bounded False: the controls have no finite bound (a plain Newton step)."""
     nz = nx + nu
     V = ca.SX.sym('V', nx + nx * nx)
     Vx, Vxx = V[:nx], ca.reshape(V[nx:], nx, nx)
@@ -50,14 +50,19 @@ def _stage(nx, nu, second_order) -> ca.Function:
         H = ca.reshape(Vx.T @ fzz, nz, nz)
         Qxx, Quu, Qux = Qxx + H[:nx, :nx], Quu + H[nx:, nx:], Qux + H[nx:, :nx]
     Quu = (Quu + Quu.T) / 2
-    k, free, Hinv, ok = box_qp.solve(Quu + rho * ca.SX.eye(nu), Qu, lo - U, hi - U, warm)
+    H = Quu + rho * ca.SX.eye(nu)
+    if bounded:
+        k, free, Hinv, ok = box_qp.solve(H, Qu, lo - U, hi - U, warm)
+    else:
+        Hinv, free, ok = ca.inv(H), ca.DM.ones(nu), box_qp.positive_definite(H)
+        k = -Hinv @ Qu
     F = ca.diag(free)
     K = -F @ Hinv @ F @ Qux
     Vx_new = Qx + K.T @ Quu @ k + K.T @ Qu + Qux.T @ k
     Vxx_new = Qxx + K.T @ Quu @ K + K.T @ Qux + Qux.T @ K
     Vxx_new = (Vxx_new + Vxx_new.T) / 2
     inputs = [V, A, B, lx, lu, lxx, luu, lux] + ([fzz] if second_order else []) + [U, lo, hi, rho, warm]
-    K_unclamped = -ca.solve(Quu + rho * ca.SX.eye(nu), Qux)
+    K_unclamped = -ca.solve(H, Qux)
     return ca.Function('stage', inputs, [ca.vertcat(Vx_new, ca.reshape(Vxx_new, nx * nx, 1)), k,
                                          ca.reshape(K, nu * nx, 1), ca.dot(k, Qu), 0.5 * ca.dot(k, Quu @ k), ok,
                                          ca.reshape(K_unclamped, nu * nx, 1)])
@@ -71,11 +76,12 @@ def _columns(a):
 
 
 class BackwardPass:
-    """The sweep for N stages of nx states and nu controls; second_order: DDP (needs 'fzz'); jit: compiled."""
+    """The sweep for N stages of nx states and nu controls; second_order: DDP (needs 'fzz'); bounded: some
+    control has a finite bound (the box QP); jit: compiled."""
 
-    def __init__(self, nx: int, nu: int, N: int, second_order: bool, jit: bool = True):
+    def __init__(self, nx: int, nu: int, N: int, second_order: bool, bounded: bool = True, jit: bool = True):
         self.nx, self.nu, self.N, self.second_order = nx, nu, N, second_order
-        stages = _stage(nx, nu, second_order).mapaccum('stages', N)
+        stages = _stage(nx, nu, second_order, bounded).mapaccum('stages', N)
         args = [ca.MX.sym(f'a{i}', *stages.size_in(i)) for i in range(stages.n_in() - 4)]
         lo, hi, rho, k0 = ca.MX.sym('lo', nu), ca.MX.sym('hi', nu), ca.MX.sym('rho'), ca.MX.sym('k0', nu, N)
         rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731

@@ -77,7 +77,9 @@ class DDPSolver:
         self.ocp, self.N, self.method = ocp, N, method
         self.options = options or Options()
         self.transcription = Horizon(ocp, N, method, self.provider)
-        self.backward = BackwardPass(ocp.model.nx, ocp.model.nu, N, second_order=method == 'ddp', jit=jit)
+        bounded = bool(np.any(np.isfinite(ocp.u_lb)) or np.any(np.isfinite(ocp.u_ub)))
+        self.backward = BackwardPass(ocp.model.nx, ocp.model.nu, N, second_order=method == 'ddp', bounded=bounded,
+                                     jit=jit)
 
     def _bounds(self, goal_lb, goal_ub):
         """Bounds (N+1, nx) on the knot states: none at x0, hard state bounds after, the goal at x_N."""

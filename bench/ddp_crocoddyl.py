@@ -1,0 +1,202 @@
+"""Benchmark (issue 9): our iLQR/DDP (nmpc_ros/ddp) beside Crocoddyl's FDDP, the reference DDP in robotics.
+
+1. Crocoddyl's own ActionModelUnicycle at N = 20, 100, 500, restated as our OCP: x = [x, y, θ] (plus one
+   padding state, constant 0: our models come in [positions; velocities] pairs), u = [v, ω], explicit
+   Euler steps of dt = 0.1 s, running cost ½(10²|x|² + 1²|u|²) per step, terminal ½·10²|x_N|², from
+   x0 = [-1, -1, 1]. Costs must agree to 1e-6 relative: it is the same problem.
+2. The cart-pole swing-up of config/cartpole.yaml at N = 50: ours (ddp, exact CasADi derivatives; the
+   goal a hard constraint by the augmented Lagrangian) against Crocoddyl's SolverBoxFDDP on a Python
+   DifferentialActionModelAbstract (the Kelly equations of bench/peers/common.py, derivatives by
+   DifferentialActionModelNumDiff, RK4 steps; the goal a terminal penalty, as FDDP has no constraints),
+   and against our own hermite_simpson collocation.
+
+    python bench/ddp_crocoddyl.py [--repeats R]
+
+Times are medians of R solves (default 5) from the same zero-control start, interleaved so that every
+case sees the same machine load; ``build`` is the one-time set-up (ours: building and compiling, or
+loading the cached compiled functions). An idle machine gives the steadiest figures.
+"""
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.peers.common import dynamics, versions  # noqa: E402
+from bench.trajopt import cartpole_params, problem_of  # noqa: E402
+from nmpc_ros import planner, problems  # noqa: E402
+from nmpc_ros.ddp import DDPSolver  # noqa: E402
+from nmpc_ros.models import Model  # noqa: E402
+from nmpc_ros.ocp import OCP, quadratic_cost, quadratic_terminal  # noqa: E402
+
+import crocoddyl  # noqa: E402
+
+UNICYCLE_N = (20, 100, 500)
+DT, WEIGHTS, X0 = 0.1, (10.0, 1.0), np.array([-1.0, -1.0, 1.0])
+COST_RTOL = 1e-6
+TARGET_UNICYCLE = 3.0  # ours (ddp, N = 100) within this factor of Crocoddyl's time
+GOAL_WEIGHT = 1e6      # Crocoddyl's terminal penalty on the cart-pole goal (FDDP has no constraints)
+
+
+def median_time(fn, repeats):
+    """(last result, median wall time [s]) of ``repeats`` calls."""
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - start)
+    return out, statistics.median(times)
+
+
+# -- 1. the unicycle --------------------------------------------------------------------------------------
+def unicycle_ocp() -> OCP:
+    """Crocoddyl's unicycle as our OCP: with Euler steps of h the quadrature of L is h·L, so L carries 1/h."""
+    model = Model('unicycle', ('x', 'y'), ('v', 'omega'),
+                  lambda x, u: ca.vertcat(u[0] * ca.cos(x[2]), u[0] * ca.sin(x[2]), u[1], 0),
+                  [-np.inf] * 2, [np.inf] * 2)
+    wx, wu = WEIGHTS
+    return OCP(model, quadratic_cost([0.5 * wx ** 2 / DT] * 3 + [0.0], [0.5 * wu ** 2 / DT] * 2),
+               quadratic_terminal([0.5 * wx ** 2] * 3 + [0.0]), nr=6, terminal_constraint=False)
+
+
+def unicycle(repeats):
+    ocp = unicycle_ocp()
+    rows = []
+    for N in UNICYCLE_N:
+        croc_model = crocoddyl.ActionModelUnicycle()
+        croc_model.costWeights, croc_model.dt = np.array(WEIGHTS), DT
+        problem = crocoddyl.ShootingProblem(X0, [croc_model] * N, croc_model)
+        fddp = crocoddyl.SolverFDDP(problem)
+
+        def croc():
+            fddp.solve([], [], 1000)
+            return fddp.cost, fddp.iter
+        ours = {}
+        for method in ('ddp', 'ilqr'):
+            start = time.perf_counter()
+            solver = DDPSolver(ocp, N, method, integrator='euler')
+            ours[method] = (solver, time.perf_counter() - start)
+        x0 = np.append(X0, 0.0)
+        cases = {'crocoddyl fddp': croc}
+        for method, (solver, _) in ours.items():
+            cases[f'ours {method}'] = (lambda s: lambda: (lambda t: (t.cost, t.iterations, t.success))(
+                s.solve(x0, T=N * DT)))(solver)
+        results = {name: median_time(fn, repeats) for name, fn in cases.items()}
+        ref_cost, ref_time = results['crocoddyl fddp'][0][0], results['crocoddyl fddp'][1]
+        for name, (out, t) in results.items():
+            build = ours[name.split()[-1]][1] if name.startswith('ours') else float('nan')
+            rows.append((N, name, out[0], abs(out[0] - ref_cost) / ref_cost, out[1], t, t / ref_time, build,
+                         out[2] if len(out) > 2 else True))
+    print('\n1. Crocoddyl ActionModelUnicycle (dt 0.1 s, w = (10, 1), x0 = [-1, -1, 1]), from zero controls')
+    print(f'{"N":>4} {"solver":<15} {"cost":>16} {"rel diff":>9} {"iter":>5} {"solve ms":>9} {"vs croc":>8} '
+          f'{"build s":>8}')
+    bad = []
+    for N, name, cost, rel, it, t, ratio, build, ok in rows:
+        print(f'{N:>4} {name:<15} {cost:16.10f} {rel:9.1e} {it:>5} {1e3 * t:9.3f} {ratio:7.1f}x {build:8.2f}')
+        if rel > COST_RTOL or not ok:
+            bad.append(f'N = {N} {name}: cost differs by {rel:.1e} (success {ok})')
+    ours100 = next(r for r in rows if r[0] == 100 and r[1] == 'ours ddp')
+    print(f'target: ours ddp within {TARGET_UNICYCLE:g}x of Crocoddyl at N = 100: {ours100[6]:.1f}x '
+          f'({"met" if ours100[6] <= TARGET_UNICYCLE else "NOT met"})')
+    return bad
+
+
+# -- 2. the cart-pole swing-up ----------------------------------------------------------------------------
+class CartpoleDAM(crocoddyl.DifferentialActionModelAbstract):
+    """Kelly's cart-pole x' = f(x, u) (bench/peers/common.dynamics), running cost u², terminal cost
+    GOAL_WEIGHT·|x - goal|² (the node without u)."""
+
+    def __init__(self, p, terminal=False):
+        crocoddyl.DifferentialActionModelAbstract.__init__(self, crocoddyl.StateVector(4), 1, 1)
+        self.p, self.terminal, self.goal = p, terminal, np.array(p.goal)
+        self.u_lb, self.u_ub = np.array([-p.u_max]), np.array([p.u_max])
+
+    def calc(self, data, x, u=None):
+        if u is None or self.terminal:
+            e = x - self.goal
+            data.cost = GOAL_WEIGHT * float(e @ e) if self.terminal else 0.0
+            data.xout[:] = 0.0 if self.terminal else dynamics(self.p, x, 0.0, math.sin, math.cos)[2:]
+            return
+        data.xout[:] = dynamics(self.p, x, float(u[0]), math.sin, math.cos)[2:]
+        data.cost = float(u[0] ** 2)
+
+    def calcDiff(self, data, x, u=None):
+        pass  # wrapped in DifferentialActionModelNumDiff, which differentiates calc
+
+
+def crocoddyl_cartpole(p, N):
+    h = p.T / N
+    running = crocoddyl.IntegratedActionModelRK(crocoddyl.DifferentialActionModelNumDiff(CartpoleDAM(p), False),
+                                                crocoddyl.RKType.four, h)
+    terminal = crocoddyl.IntegratedActionModelRK(
+        crocoddyl.DifferentialActionModelNumDiff(CartpoleDAM(p, terminal=True), False), crocoddyl.RKType.four, h)
+    running.u_lb, running.u_ub = np.array([-p.u_max]), np.array([p.u_max])
+    problem = crocoddyl.ShootingProblem(np.array(p.start), [running] * N, terminal)
+    solver = crocoddyl.SolverBoxFDDP(problem)
+
+    def solve():
+        solver.solve([], [], 500)
+        xs, us = np.array(solver.xs), np.array(solver.us)
+        return {'cost': float(h * np.sum(us ** 2)), 'goal_error': float(np.max(np.abs(xs[-1] - p.goal))),
+                'iterations': solver.iter, 'max_u': float(np.max(np.abs(us)))}
+    return solve
+
+
+def cartpole(repeats):
+    N = 50
+    params = cartpole_params()
+    pl = planner.Planner(params)
+    prob = problem_of(pl)
+    start = time.perf_counter()
+    pl.solver_for('ddp', N, False)
+    ddp_build = time.perf_counter() - start
+    pl.solver_for('hermite_simpson', N, False)
+
+    def ours(method):
+        def solve():
+            plan = pl.plan(method=method, knots=N)
+            tr = plan.trajectory
+            return {'cost': tr.cost, 'goal_error': float(np.max(np.abs(tr.x[-1] - pl.goal))),
+                    'iterations': tr.iterations, 'max_u': float(np.max(np.abs(tr.u))), 'success': plan.success}
+        return solve
+    cases = {'ours ddp': ours('ddp'), 'ours hermite_simpson': ours('hermite_simpson'),
+             'crocoddyl boxfddp': crocoddyl_cartpole(prob, N)}
+    results = {name: median_time(fn, repeats) for name, fn in cases.items()}
+    print(f'\n2. cart-pole swing-up (config/cartpole.yaml), N = {N}, from zero controls (hermite_simpson: the '
+          f'planner\'s straight-line guess)')
+    print(f'{"solver":<22} {"cost":>10} {"goal err":>9} {"iter":>5} {"max|u|":>7} {"solve ms":>9} {"vs ours ddp":>11}')
+    t_ddp = results['ours ddp'][1]
+    for name, (r, t) in results.items():
+        print(f'{name:<22} {r["cost"]:10.4f} {r["goal_error"]:9.1e} {r["iterations"]:>5} {r["max_u"]:7.2f} '
+              f'{1e3 * t:9.2f} {t / t_ddp:10.1f}x')
+    hs = results['ours hermite_simpson'][1]
+    print(f'target: ours ddp faster than ours hermite_simpson at N = {N}: {hs / t_ddp:.2f}x '
+          f'({"met" if t_ddp < hs else "NOT met"}); ddp build {ddp_build:.2f} s')
+    print(f'note: Crocoddyl\'s cart-pole runs Python callbacks (calc) under numerical differentiation; its goal is a '
+          f'terminal penalty of weight {GOAL_WEIGHT:g}, hence the goal error')
+    return [] if results['ours ddp'][0]['success'] else ['cart-pole: ours ddp did not converge']
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--repeats', type=int, default=5)
+    args = ap.parse_args()
+    if args.repeats < 3:
+        ap.error('--repeats: at least 3 (medians)')
+    print(versions(['crocoddyl', 'casadi', 'numpy']), f'| load {os.getloadavg()[0]:.2f}')
+    bad = unicycle(args.repeats) + cartpole(args.repeats)
+    for b in bad:
+        print('FAILED:', b)
+    return 1 if bad else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
