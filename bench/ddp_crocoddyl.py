@@ -12,8 +12,8 @@
 
     python bench/ddp_crocoddyl.py [--repeats R]
 
-Times are medians of R solves (default 5) from the same zero-control start, interleaved so that every
-case sees the same machine load; ``build`` is the one-time set-up (ours: building and compiling, or
+Times are medians of R solves (default 5) from the same zero-control start, each case's R solves in a row,
+every solver on one thread (Crocoddyl's ShootingProblem.nthreads = 1); ``build`` is the one-time set-up (ours: building and compiling, or
 loading the cached compiled functions). An idle machine gives the steadiest figures.
 """
 import argparse
@@ -74,6 +74,7 @@ def unicycle(repeats):
         croc_model = crocoddyl.ActionModelUnicycle()
         croc_model.costWeights, croc_model.dt = np.array(WEIGHTS), DT
         problem = crocoddyl.ShootingProblem(X0, [croc_model] * N, croc_model)
+        problem.nthreads = 1  # ours is single-threaded; Crocoddyl's threads also contend on a loaded machine
         fddp = crocoddyl.SolverFDDP(problem)
 
         def croc():
@@ -140,6 +141,7 @@ def crocoddyl_cartpole(p, N):
         crocoddyl.DifferentialActionModelNumDiff(CartpoleDAM(p, terminal=True), False), crocoddyl.RKType.four, h)
     running.u_lb, running.u_ub = np.array([-p.u_max]), np.array([p.u_max])
     problem = crocoddyl.ShootingProblem(np.array(p.start), [running] * N, terminal)
+    problem.nthreads = 1
     solver = crocoddyl.SolverBoxFDDP(problem)
 
     def solve():

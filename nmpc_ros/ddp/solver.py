@@ -4,6 +4,8 @@ Levenberg-Marquardt regularization and an augmented-Lagrangian outer loop for st
 One inner iteration: derivatives along the nominal (one call over the horizon), the backward pass, then
 the forward pass (one call per step length) with the feedback law; accepted when the cost falls by a
 fair share of the predicted decrease, else the step shrinks, and ρ grows when no step length works.
+Where DDP's second-order terms make some Q_uu indefinite (far from a solution), that iteration uses
+iLQR's model before ρ is raised.
 """
 import time
 from dataclasses import dataclass
@@ -183,6 +185,9 @@ class DDPSolver:
                 policy = self.backward(d, Vx, Vxx, U, ocp.u_lb, ocp.u_ub, rho, k_prev)
                 if policy is not None:
                     break
+                if np.any(d.get('fzz', 0)):  # DDP's second-order terms made Q_uu indefinite: iLQR's model here
+                    d['fzz'] = np.zeros_like(d['fzz'])
+                    continue
                 delta = max(2.0, 2.0 * delta)
                 rho = max(opt.rho_min, rho * delta)
                 if rho > opt.rho_max:
