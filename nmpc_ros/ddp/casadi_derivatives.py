@@ -69,22 +69,24 @@ class CasadiDerivatives:
                              [F_new, u_new, q_new])
         accumulated = closed.mapaccum('stages', N)
         x0, ks, Ks = ca.MX.sym('x0', nx), ca.MX.sym('k', nu, N), ca.MX.sym('K', nu * nx, N)
-        a, lo_, hi_ = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu)
+        a, lo_, hi_, rN = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu), ca.MX.sym('rN', ocp.nr)
         rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731
-        self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, a, hs, lo_, hi_], accumulated(
-            x0, Xs, Us, ks, Ks, Rs, rep(a), rep(hs), rep(lo_), rep(hi_))), jit)
-        self.terminal = Compiled(terminal_function(ocp), jit)
+        self.terminal = terminal_function(ocp)
+        Xn, Un, qn = accumulated(x0, Xs, Us, ks, Ks, Rs, rep(a), rep(hs), rep(lo_), rep(hi_))
+        self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, rN, a, hs, lo_, hi_],
+                                             [Xn, Un, ca.horzcat(qn, self.terminal(Xn[:, -1], rN)[0])]), jit)
+        self.terminal = Compiled(self.terminal, jit)
         self.nx, self.nu, self.nz = nx, nu, nz
 
     def rollout(self, x0, X, U, k, K, alpha, R, h, u_lb, u_ub):
         """Stage by stage u_k = clip(U_k + α k_k + K_k (x_k - X_k)), x_{k+1} = F(x_k, u_k).
 
         x0 (nx,); X (N+1, nx), U (N, nu) the nominal; k (N, nu), K (N, nu, nx); R (N+1, nr) references.
-        Returns states (N+1, nx), controls (N, nu) and stage costs (N,).
+        Returns states (N+1, nx), controls (N, nu) and costs (N+1,): the N stage costs, then the terminal one.
         """
         N = self.N
-        Xs, Us, q = self._rollout(x0, X[:N].T, U.T, k.T, K.transpose(0, 2, 1).reshape(N, -1).T, R[:N].T, alpha, h,
-                                  u_lb, u_ub)
+        Xs, Us, q = self._rollout(x0, X[:N].T, U.T, k.T, K.transpose(0, 2, 1).reshape(N, -1).T, R[:N].T, R[N],
+                                  alpha, h, u_lb, u_ub)
         return np.vstack([x0, Xs.T]), Us.T, q.ravel()
 
     def derivatives(self, X, U, R, h) -> dict:

@@ -87,7 +87,7 @@ class MujocoDerivatives:
             mujoco.mj_step(self.mj, self.data, nstep=n)
             Xs[i + 1] = self._state()
         q = h * self._cost(Xs[:N].T, Us.T, R[:N].T)[0].ravel()
-        return Xs, Us, q
+        return Xs, Us, np.append(q, self.terminal(Xs[N], R[N])[0].item())
 
     def derivatives(self, X, U, R, h) -> dict:
         """As CasadiDerivatives.derivatives (first order), the Jacobians by chain rule over each stage's steps."""

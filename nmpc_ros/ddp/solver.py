@@ -156,7 +156,7 @@ class DDPSolver:
             status = f'outer loop limit {opt.max_outer} reached'
         if not success:
             status += f'; largest bound or goal violation {violation:.3g} (tolerance {opt.constraint_tolerance:g})'
-        cost = float(np.sum(q) + self.provider.terminal(X[-1], R[-1])[0].item())
+        cost = float(np.sum(q))
         u = np.vstack([U, U[-1:]])
         return Trajectory(t=np.linspace(0.0, T, N + 1), x=X, u=u, cost=cost, success=bool(success), status=status,
                           iterations=iterations, solve_time=time.perf_counter() - start,
@@ -164,23 +164,26 @@ class DDPSolver:
                           raw={'violation': violation, 'gains': None if policy is None else policy.K,
                                'tracking_gains': None if policy is None else policy.K_unclamped})
 
-    def _total(self, X, q, R, al):
-        return float(np.sum(q)) + self.provider.terminal(X[-1], R[-1])[0].item() + al.value(X)
+    @staticmethod
+    def _total(X, q, al):
+        """The objective the inner loop minimizes: stage and terminal costs q (N+1,), and the bounds' term."""
+        return float(np.sum(q)) + al.value(X)
 
     def _inner(self, x0, X, U, q, R, h, al, budget, tolerance, policy):
         """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged, last policy)."""
         ocp, opt = self.ocp, self.options
-        J = self._total(X, q, R, al)
+        J = self._total(X, q, al)
         rho, delta = 0.0, 1.0
         k_prev = None
         for it in range(max(budget, 0)):
             d = self.provider.derivatives(X, U, R, h)
-            g_al, h_al = al.derivatives(X)
-            d['lx'] = d['lx'] + g_al[:-1]
-            d['lxx'] = d['lxx'] + h_al[:-1, :, None] * np.eye(ocp.model.nx)
-            _, phi_x, phi_xx = self.provider.terminal(X[-1], R[-1])
-            Vx = phi_x.ravel() + g_al[-1]
-            Vxx = phi_xx + np.diag(h_al[-1])
+            _, Vx, Vxx = self.provider.terminal(X[-1], R[-1])
+            Vx = Vx.ravel()
+            if al.active:
+                g_al, h_al = al.derivatives(X)
+                d['lx'] = d['lx'] + g_al[:-1]
+                d['lxx'] = d['lxx'] + h_al[:-1, :, None] * np.eye(ocp.model.nx)
+                Vx, Vxx = Vx + g_al[-1], Vxx + np.diag(h_al[-1])
             while True:
                 policy = self.backward(d, Vx, Vxx, U, ocp.u_lb, ocp.u_ub, rho, k_prev)
                 if policy is not None:
@@ -197,7 +200,7 @@ class DDPSolver:
                 return X, U, q, it, '', True, policy
             for alpha in STEP_LENGTHS:
                 Xn, Un, qn = self.provider.rollout(x0, X, U, policy.k, policy.K, alpha, R, h, ocp.u_lb, ocp.u_ub)
-                Jn = self._total(Xn, qn, R, al)
+                Jn = self._total(Xn, qn, al)
                 if np.isfinite(Jn) and (J - Jn) >= -opt.accept * policy.expected(alpha):
                     break
             else:
