@@ -57,6 +57,8 @@ def test_linear_quadratic_converges_in_one_iteration_to_the_riccati_solution(met
     assert traj.iterations == 1
     gains, P0 = riccati(*rk4_lq(T / N), np.diag(QF), N)
     assert np.max(np.abs(traj.raw['gains'] - gains)) < 1e-8
+    uncompiled = DDPSolver(ocp, N, method, jit=False).solve(x0, T=T)  # CasADi's own evaluation: the same
+    assert np.max(np.abs(uncompiled.raw['gains'] - traj.raw['gains'])) < 1e-12
     assert traj.cost == pytest.approx(x0 @ P0 @ x0, rel=1e-8, abs=1e-10)
     # the core's continuous-time LQR: the discrete gain of a long horizon tends to it as h -> 0
     long = DDPSolver(OCP(model, quadratic_cost(Q, R), nr=3, terminal_constraint=False), 2000, method).solve(x0, T=20.0)

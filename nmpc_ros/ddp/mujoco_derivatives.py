@@ -93,22 +93,20 @@ class MujocoDerivatives:
         """As CasadiDerivatives.derivatives (first order), the Jacobians by chain rule over each stage's steps."""
         n, N, nx, nu = self.substeps(h), self.N, self.nx, self.nu
         nv = self.mj.nv
-        A, B = np.zeros((2 * nv, 2 * nv)), np.zeros((2 * nv, nu))
-        rows = self._rows
-        identity = np.array_equal(rows, np.arange(2 * nv))
-        fx, fu = np.empty((N, nx, nx)), np.empty((N, nx, nu))
+        A, B = np.zeros((N, n, 2 * nv, 2 * nv)), np.zeros((N, n, 2 * nv, nu))  # every step's Jacobians
         mujoco.mj_resetData(self.mj, self.data)
         for i in range(N):
             self._set(X[i], U[i])
-            Phi, Gam = np.eye(nx), np.zeros((nx, nu))
-            for _ in range(n):
+            for j in range(n):
                 self.mj.opt.integrator = self._fd_integrator
-                mujoco.mjd_transitionFD(self.mj, self.data, EPS, False, A, B, None, None)
+                mujoco.mjd_transitionFD(self.mj, self.data, EPS, False, A[i, j], B[i, j], None, None)
                 self.mj.opt.integrator = self._integrator
-                a, b = (A, B) if identity else (A[np.ix_(rows, rows)], B[rows])
-                Phi, Gam = a @ Phi, a @ Gam + b
                 mujoco.mj_step(self.mj, self.data)
-            fx[i], fu[i] = Phi, Gam
+        rows = self._rows
+        A, B = A[:, :, rows][:, :, :, rows], B[:, :, rows]
+        fx, fu = np.broadcast_to(np.eye(nx), (N, nx, nx)), np.zeros((N, nx, nu))
+        for j in range(n):  # chain rule over the steps, all stages at once
+            fx, fu = A[:, j] @ fx, A[:, j] @ fu + B[:, j]
         Lz, Lzz = self._cost_derivatives(X[:N].T, U.T, R[:N].T)
         nz = nx + nu
         qz = h * Lz.T

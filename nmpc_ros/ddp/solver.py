@@ -73,6 +73,8 @@ class DDPSolver:
             if method == 'ddp':
                 raise ValueError('ddp needs second derivatives of the dynamics, which MuJoCo does not provide; '
                                  'use ilqr with mujoco derivatives')
+            if mjcf is None:
+                raise ValueError('mujoco derivatives need the MJCF file (mjcf)')
             self.provider = MujocoDerivatives(ocp, N, mjcf, jit)
         else:
             self.provider = CasadiDerivatives(ocp, N, integrator, steps, second_order=method == 'ddp', jit=jit)
