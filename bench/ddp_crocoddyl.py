@@ -12,9 +12,10 @@
 
     python bench/ddp_crocoddyl.py [--repeats R]
 
-Times are medians of R solves (default 5) from the same zero-control start, each case's R solves in a row,
-every solver on one thread (Crocoddyl's ShootingProblem.nthreads = 1); ``build`` is the one-time set-up (ours: building and compiling, or
-loading the cached compiled functions). An idle machine gives the steadiest figures.
+Times are medians of R solves (default 5) from the same zero-control start, each case's R solves in a
+row, every solver on one thread (Crocoddyl's PyPI wheel has no multithreading); ``build`` is our one-time
+set-up (building, and compiling or loading the cached compiled functions). An idle machine gives the
+steadiest figures.
 """
 import argparse
 import math
@@ -32,7 +33,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.peers.common import dynamics, versions  # noqa: E402
 from bench.trajopt import cartpole_params, problem_of  # noqa: E402
-from nmpc_ros import planner, problems  # noqa: E402
+from nmpc_ros import planner  # noqa: E402
 from nmpc_ros.ddp import DDPSolver  # noqa: E402
 from nmpc_ros.models import Model  # noqa: E402
 from nmpc_ros.ocp import OCP, quadratic_cost, quadratic_terminal  # noqa: E402
@@ -74,7 +75,6 @@ def unicycle(repeats):
         croc_model = crocoddyl.ActionModelUnicycle()
         croc_model.costWeights, croc_model.dt = np.array(WEIGHTS), DT
         problem = crocoddyl.ShootingProblem(X0, [croc_model] * N, croc_model)
-        problem.nthreads = 1  # ours is single-threaded; Crocoddyl's threads also contend on a loaded machine
         fddp = crocoddyl.SolverFDDP(problem)
 
         def croc():
@@ -141,7 +141,6 @@ def crocoddyl_cartpole(p, N):
         crocoddyl.DifferentialActionModelNumDiff(CartpoleDAM(p, terminal=True), False), crocoddyl.RKType.four, h)
     running.u_lb, running.u_ub = np.array([-p.u_max]), np.array([p.u_max])
     problem = crocoddyl.ShootingProblem(np.array(p.start), [running] * N, terminal)
-    problem.nthreads = 1
     solver = crocoddyl.SolverBoxFDDP(problem)
 
     def solve():

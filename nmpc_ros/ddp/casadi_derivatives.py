@@ -38,8 +38,6 @@ class CasadiDerivatives:
     jit: compile the horizon functions to machine code (cached; see ``compiled``).
     """
 
-    name = 'casadi'
-
     def __init__(self, ocp, N: int, integrator: str = 'rk4', steps: int = 1, second_order: bool = False,
                  jit: bool = True):
         m = ocp.model
@@ -58,8 +56,8 @@ class CasadiDerivatives:
             outputs.append(ca.vertcat(*[ca.reshape(ca.hessian(F[i], z)[0], 1, nz * nz) for i in range(nx)]))
         mapped = ca.Function('stage_derivatives', [x, u, r, h], outputs).map(N)
         Xs, Us, Rs, hs = ca.MX.sym('X', nx, N), ca.MX.sym('U', nu, N), ca.MX.sym('R', ocp.nr, N), ca.MX.sym('h')
-        self._derivatives = Compiled(ca.Function('derivatives', [Xs, Us, Rs, hs], mapped(Xs, Us, Rs, ca.repmat(hs, 1, N))),
-                                     jit)
+        self._derivatives = Compiled(ca.Function('derivatives', [Xs, Us, Rs, hs],
+                                                 mapped(Xs, Us, Rs, ca.repmat(hs, 1, N))), jit)
         # One stage of the forward pass: the feedback law, clipped to the bounds, then the integrator.
         X, U, kff, K = ca.SX.sym('X', nx), ca.SX.sym('U', nu), ca.SX.sym('k', nu), ca.SX.sym('K', nu, nx)
         alpha, lo, hi = ca.SX.sym('alpha'), ca.SX.sym('lo', nu), ca.SX.sym('hi', nu)
@@ -71,11 +69,11 @@ class CasadiDerivatives:
         x0, ks, Ks = ca.MX.sym('x0', nx), ca.MX.sym('k', nu, N), ca.MX.sym('K', nu * nx, N)
         a, lo_, hi_, rN = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu), ca.MX.sym('rN', ocp.nr)
         rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731
-        self.terminal = terminal_function(ocp)
+        terminal = terminal_function(ocp)
         Xn, Un, qn = accumulated(x0, Xs, Us, ks, Ks, Rs, rep(a), rep(hs), rep(lo_), rep(hi_))
         self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, rN, a, hs, lo_, hi_],
-                                             [Xn, Un, ca.horzcat(qn, self.terminal(Xn[:, -1], rN)[0])]), jit)
-        self.terminal = Compiled(self.terminal, jit)
+                                             [Xn, Un, ca.horzcat(qn, terminal(Xn[:, -1], rN)[0])]), jit)
+        self.terminal = Compiled(terminal, jit)
         self.nx, self.nu, self.nz = nx, nu, nz
 
     def rollout(self, x0, X, U, k, K, alpha, R, h, u_lb, u_ub):

@@ -73,7 +73,8 @@ class Compiled:
         if not self.jit:
             return [np.array(o).reshape(s) for o, s in zip(self.function.call([np.asarray(a, float) for a in args]),
                                                             self.shapes_out)]
-        arrays = [np.asfortranarray(np.asarray(a, dtype=float).reshape(s, order='F')) for a, s in zip(args, self.shapes_in)]
+        arrays = [np.asfortranarray(np.asarray(a, dtype=float).reshape(s, order='F'))
+                  for a, s in zip(args, self.shapes_in)]
         outputs = [np.empty(s, order='F') for s in self.shapes_out]
         arg = (ctypes.c_void_p * self._n_arg)(*[a.ctypes.data for a in arrays])
         res = (ctypes.c_void_p * self._n_res)(*[o.ctypes.data for o in outputs])

@@ -5,9 +5,9 @@ Stage k holds u_k for h = T/N, i.e. n = h / timestep steps of the MJCF's own int
 (not the OCP's RK4 over h); the Jacobians of one stage are the chain rule over its n steps, each by
 finite differences. MuJoCo cannot differentiate its RK4 step: for an RK4 model the Jacobians are those
 of the semi-implicit Euler step at the same state and timestep (first-order accurate in the timestep),
-while the rollouts, and so the plan, use RK4. The cost (not in the MJCF) comes from the OCP: l_k = h·L(x_k, u_k, r_k), the
-rectangle rule at the knot (exact for a cost on u alone, as u is constant on the stage). Only first
-derivatives of the dynamics: iLQR, not DDP.
+while the rollouts, and so the plan, use RK4. The cost (not in the MJCF) comes from the OCP:
+l_k = h·L(x_k, u_k, r_k), the rectangle rule at the knot (exact for a cost on u alone, as u is constant
+on the stage). Only first derivatives of the dynamics: iLQR, not DDP.
 """
 import casadi as ca
 import mujoco
@@ -22,9 +22,6 @@ EPS = 1e-6
 class MujocoDerivatives:
     """The discretized OCP with dynamics and their Jacobians from the MJCF file ``mjcf``; jit: compile the
     cost functions (see ``compiled``)."""
-
-    name = 'mujoco'
-    second_order = False
 
     def __init__(self, ocp, N: int, mjcf, jit: bool = True):
         m = ocp.model

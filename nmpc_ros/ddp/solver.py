@@ -196,8 +196,8 @@ class DDPSolver:
                 delta = max(2.0, 2.0 * delta)
                 rho = max(opt.rho_min, rho * delta)
                 if rho > opt.rho_max:
-                    return X, U, q, it, f'regularization exceeded {opt.rho_max:g} (Q_uu not positive definite)', False, \
-                        None
+                    why = f'regularization exceeded {opt.rho_max:g} (Q_uu not positive definite)'
+                    return X, U, q, it, why, False, None
             if -policy.expected(1.0) <= tolerance * (1 + abs(J)):
                 return X, U, q, it, '', True, policy
             for alpha in STEP_LENGTHS:
