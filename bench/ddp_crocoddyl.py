@@ -12,8 +12,8 @@
 
     python bench/ddp_crocoddyl.py [--repeats R]
 
-Times are medians of R solves (default 5) from the same zero-control start, each case's R solves in a
-row, every solver on one thread (Crocoddyl's PyPI wheel has no multithreading); ``build`` is our one-time
+Times are medians of R solves (default 5) from the same zero-control start, timed in R interleaved rounds
+(every case once per round, so that all see the same load), every solver on one thread (Crocoddyl's PyPI wheel has no multithreading); ``build`` is our one-time
 set-up (building, and compiling or loading the cached compiled functions). An idle machine gives the
 steadiest figures.
 """
@@ -47,14 +47,16 @@ TARGET_UNICYCLE = 3.0  # ours (ddp, N = 100) within this factor of Crocoddyl's t
 GOAL_WEIGHT = 1e6      # Crocoddyl's terminal penalty on the cart-pole goal (FDDP has no constraints)
 
 
-def median_time(fn, repeats):
-    """(last result, median wall time [s]) of ``repeats`` calls."""
-    times, out = [], None
+def interleaved(cases: dict, repeats: int) -> dict:
+    """{name: (last result, median wall time [s])} of ``repeats`` rounds, each calling every case once, so
+    that all cases see the same machine load."""
+    times, out = {name: [] for name in cases}, {}
     for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return out, statistics.median(times)
+        for name, fn in cases.items():
+            start = time.perf_counter()
+            out[name] = fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: (out[name], statistics.median(times[name])) for name in cases}
 
 
 # -- 1. the unicycle --------------------------------------------------------------------------------------
@@ -90,7 +92,7 @@ def unicycle(repeats):
         for method, (solver, _) in ours.items():
             cases[f'ours {method}'] = (lambda s: lambda: (lambda t: (t.cost, t.iterations, t.success))(
                 s.solve(x0, T=N * DT)))(solver)
-        results = {name: median_time(fn, repeats) for name, fn in cases.items()}
+        results = interleaved(cases, repeats)
         ref_cost, ref_time = results['crocoddyl fddp'][0][0], results['crocoddyl fddp'][1]
         for name, (out, t) in results.items():
             build = ours[name.split()[-1]][1] if name.startswith('ours') else float('nan')
@@ -170,7 +172,7 @@ def cartpole(repeats):
         return solve
     cases = {'ours ddp': ours('ddp'), 'ours hermite_simpson': ours('hermite_simpson'),
              'crocoddyl boxfddp': crocoddyl_cartpole(prob, N)}
-    results = {name: median_time(fn, repeats) for name, fn in cases.items()}
+    results = interleaved(cases, repeats)
     print(f'\n2. cart-pole swing-up (config/cartpole.yaml), N = {N}, from zero controls (hermite_simpson: the '
           f'planner\'s straight-line guess)')
     print(f'{"solver":<22} {"cost":>10} {"goal err":>9} {"iter":>5} {"max|u|":>7} {"solve ms":>9} {"vs ours ddp":>11}')
