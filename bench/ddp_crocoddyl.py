@@ -13,20 +13,25 @@
     python bench/ddp_crocoddyl.py [--repeats R]
 
 Times are medians of R solves (default 5) from the same zero-control start, timed in R interleaved rounds
-(every case once per round, so that all see the same load), every solver on one thread (Crocoddyl's PyPI wheel has no multithreading); ``build`` is our one-time
-set-up (building, and compiling or loading the cached compiled functions). An idle machine gives the
+(every case once per round, so that all see the same load) after a warm-up round, every solver on one
+thread (OMP_NUM_THREADS=1 unless set); ``build`` is our one-time set-up (building, and compiling or loading the cached compiled functions). An idle machine gives the
 steadiest figures.
 """
-import argparse
-import math
 import os
-import statistics
-import sys
-import time
-from pathlib import Path
 
-import casadi as ca
-import numpy as np
+# One OpenMP thread for Crocoddyl (ours runs on one too): with the default two, its N = 20 unicycle solve took
+# a median 50 ms instead of 0.14 ms on the loaded 2-core machine (the OpenMP threads compete for the cores).
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import casadi as ca  # noqa: E402
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -48,9 +53,9 @@ GOAL_WEIGHT = 1e6      # Crocoddyl's terminal penalty on the cart-pole goal (FDD
 
 
 def interleaved(cases: dict, repeats: int) -> dict:
-    """{name: (last result, median wall time [s])} of ``repeats`` rounds, each calling every case once, so
-    that all cases see the same machine load."""
-    times, out = {name: [] for name in cases}, {}
+    """{name: (last result, median wall time [s])} of ``repeats`` rounds after a warm-up round, each calling
+    every case once, so that all cases see the same machine load."""
+    times, out = {name: [] for name in cases}, {name: fn() for name, fn in cases.items()}  # one warm-up call
     for _ in range(repeats):
         for name, fn in cases.items():
             start = time.perf_counter()
