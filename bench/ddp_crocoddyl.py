@@ -53,15 +53,19 @@ GOAL_WEIGHT = 1e6      # Crocoddyl's terminal penalty on the cart-pole goal (FDD
 
 
 def interleaved(cases: dict, repeats: int) -> dict:
-    """{name: (last result, median wall time [s])} of ``repeats`` rounds after a warm-up round, each calling
-    every case once, so that all cases see the same machine load."""
-    times, out = {name: [] for name in cases}, {name: fn() for name, fn in cases.items()}  # one warm-up call
+    """{name: (last result, median wall time [s], median CPU time [s])} of ``repeats`` rounds after a
+    warm-up round, each calling every case once, so that all cases see the same machine load. The CPU
+    time of this (single-threaded) process is what a loaded machine distorts least: a preempted solve
+    counts its wall-clock wait but not the CPU time it did not get."""
+    out = {name: fn() for name, fn in cases.items()}
+    wall, cpu = {name: [] for name in cases}, {name: [] for name in cases}
     for _ in range(repeats):
         for name, fn in cases.items():
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             out[name] = fn()
-            times[name].append(time.perf_counter() - start)
-    return {name: (out[name], statistics.median(times[name])) for name in cases}
+            cpu[name].append(time.process_time() - start_cpu)
+            wall[name].append(time.perf_counter() - start)
+    return {name: (out[name], statistics.median(wall[name]), statistics.median(cpu[name])) for name in cases}
 
 
 # -- 1. the unicycle --------------------------------------------------------------------------------------
@@ -98,22 +102,24 @@ def unicycle(repeats):
             cases[f'ours {method}'] = (lambda s: lambda: (lambda t: (t.cost, t.iterations, t.success))(
                 s.solve(x0, T=N * DT)))(solver)
         results = interleaved(cases, repeats)
-        ref_cost, ref_time = results['crocoddyl fddp'][0][0], results['crocoddyl fddp'][1]
-        for name, (out, t) in results.items():
+        _, ref_wall, ref_cpu = results['crocoddyl fddp']
+        ref_cost = results['crocoddyl fddp'][0][0]
+        for name, (out, t, c) in results.items():
             build = ours[name.split()[-1]][1] if name.startswith('ours') else float('nan')
-            rows.append((N, name, out[0], abs(out[0] - ref_cost) / ref_cost, out[1], t, t / ref_time, build,
-                         out[2] if len(out) > 2 else True))
+            rows.append((N, name, out[0], abs(out[0] - ref_cost) / ref_cost, out[1], t, c, t / ref_wall, c / ref_cpu,
+                         build, out[2] if len(out) > 2 else True))
     print('\n1. Crocoddyl ActionModelUnicycle (dt 0.1 s, w = (10, 1), x0 = [-1, -1, 1]), from zero controls')
-    print(f'{"N":>4} {"solver":<15} {"cost":>16} {"rel diff":>9} {"iter":>5} {"solve ms":>9} {"vs croc":>8} '
-          f'{"build s":>8}')
+    print(f'{"N":>4} {"solver":<15} {"cost":>16} {"rel diff":>9} {"iter":>5} {"wall ms":>9} {"cpu ms":>9} '
+          f'{"vs croc wall":>12} {"cpu":>7} {"build s":>8}')
     bad = []
-    for N, name, cost, rel, it, t, ratio, build, ok in rows:
-        print(f'{N:>4} {name:<15} {cost:16.10f} {rel:9.1e} {it:>5} {1e3 * t:9.3f} {ratio:7.1f}x {build:8.2f}')
+    for N, name, cost, rel, it, t, c, ratio, ratio_cpu, build, ok in rows:
+        print(f'{N:>4} {name:<15} {cost:16.10f} {rel:9.1e} {it:>5} {1e3 * t:9.3f} {1e3 * c:9.3f} {ratio:11.1f}x '
+              f'{ratio_cpu:6.1f}x {build:8.2f}')
         if rel > COST_RTOL or not ok:
             bad.append(f'N = {N} {name}: cost differs by {rel:.1e} (success {ok})')
     ours100 = next(r for r in rows if r[0] == 100 and r[1] == 'ours ddp')
-    print(f'target: ours ddp within {TARGET_UNICYCLE:g}x of Crocoddyl at N = 100: {ours100[6]:.1f}x '
-          f'({"met" if ours100[6] <= TARGET_UNICYCLE else "NOT met"})')
+    print(f'target: ours ddp within {TARGET_UNICYCLE:g}x of Crocoddyl at N = 100: {ours100[8]:.1f}x CPU time '
+          f'({"met" if ours100[8] <= TARGET_UNICYCLE else "NOT met"}), {ours100[7]:.1f}x wall time')
     return bad
 
 
@@ -180,14 +186,16 @@ def cartpole(repeats):
     results = interleaved(cases, repeats)
     print(f'\n2. cart-pole swing-up (config/cartpole.yaml), N = {N}, from zero controls (hermite_simpson: the '
           f'planner\'s straight-line guess)')
-    print(f'{"solver":<22} {"cost":>10} {"goal err":>9} {"iter":>5} {"max|u|":>7} {"solve ms":>9} {"vs ours ddp":>11}')
-    t_ddp = results['ours ddp'][1]
-    for name, (r, t) in results.items():
+    print(f'{"solver":<22} {"cost":>10} {"goal err":>9} {"iter":>5} {"max|u|":>7} {"wall ms":>9} {"cpu ms":>9} '
+          f'{"vs ours ddp (cpu)":>17}')
+    _, _, c_ddp = results['ours ddp']
+    for name, (r, t, c) in results.items():
         print(f'{name:<22} {r["cost"]:10.4f} {r["goal_error"]:9.1e} {r["iterations"]:>5} {r["max_u"]:7.2f} '
-              f'{1e3 * t:9.2f} {t / t_ddp:10.1f}x')
-    hs = results['ours hermite_simpson'][1]
-    print(f'target: ours ddp faster than ours hermite_simpson at N = {N}: {hs / t_ddp:.2f}x '
-          f'({"met" if t_ddp < hs else "NOT met"}); ddp build {ddp_build:.2f} s')
+              f'{1e3 * t:9.2f} {1e3 * c:9.2f} {c / c_ddp:16.1f}x')
+    _, t_hs, c_hs = results['ours hermite_simpson']
+    print(f'target: ours ddp faster than ours hermite_simpson at N = {N}: hermite_simpson takes {c_hs / c_ddp:.2f}x '
+          f'the CPU time ({"met" if c_ddp < c_hs else "NOT met"}), {t_hs / results["ours ddp"][1]:.2f}x the wall '
+          f'time; ddp build {ddp_build:.2f} s')
     print(f'note: Crocoddyl\'s cart-pole runs Python callbacks (calc) under numerical differentiation; its goal is a '
           f'terminal penalty of weight {GOAL_WEIGHT:g}, hence the goal error')
     return [] if results['ours ddp'][0]['success'] else ['cart-pole: ours ddp did not converge']
