@@ -7,15 +7,16 @@ from typing import Optional
 
 import numpy as np
 
-from . import config, flatness, problems, transcription
+from . import config, ddp, flatness, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
+from .ddp import planning as ddp_planning
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
-METHODS = tuple(transcription.METHODS) + (flatness.METHOD,)
+METHODS = tuple(transcription.METHODS) + ddp.METHODS + (flatness.METHOD,)  # transcriptions, iLQR/DDP, flatness
 
-SCHEMA = problems.PROBLEM_SCHEMA + flatness.SCHEMA + [
+SCHEMA = problems.PROBLEM_SCHEMA + ddp_planning.SCHEMA + flatness.SCHEMA + [
     Param('method', 'str', 'hermite_simpson', 'default method: ' + ', '.join(METHODS), one_of(*METHODS)),
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
@@ -106,6 +107,9 @@ class Planner:
             p = self.p
             ocp = problems.build_ocp(self.model, p, terminal_constraint=True, free_time=free_time,
                                      T_bounds=p['time_bounds'] if free_time else (0.0, np.inf))
+            if method in ddp.METHODS:
+                self._solvers[key] = ddp_planning.solver(ocp, p, method, knots)
+                return self._solvers[key]
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
                                       degree=p['radau_degree'])
             self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p),
@@ -155,10 +159,11 @@ class Planner:
         traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
                             goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
                             guess=self._guess(start, goal, T_guess, solver.transcription.ocp),
-                            listener=listener if solver.progress is not None else None)
+                            **({'listener': listener} if getattr(solver, 'progress', None) else {}))
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
-                   if ok else f'{p["solver"]} did not converge ({traj.status}) after {traj.iterations} iterations')
+                   if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '
+                   f'after {traj.iterations} iterations')
         dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
         return Plan(p['robot'], method, traj, bool(ok), message, dense)
 
