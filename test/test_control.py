@@ -240,3 +240,20 @@ def test_diagnostics_figures_state_their_unit_in_the_key():
     report = loop.report()
     assert {'solve_times_ms', 'solve_time_median_ms', 'solve_time_max_ms', 'rate_hz'} <= set(report)
     assert 0 < report['solve_time_median_ms'] < 1000 and report['rate_hz'] == pytest.approx(50.0)
+
+
+def test_the_soft_track_bound_holds_in_a_swing_up_beside_it():
+    """Issue 7.4: a swing-up from x = 1.8 m (the bound is |x| <= 2 m; the end stops at 2.2 m) keeps the
+    cart within 1 cm of the bound, though its unconstrained swing would run the cart past it."""
+    p = nmpc_params(setpoint=[1.8, np.pi, 0.0, 0.0])
+    loop = ControlLoop(problems.model_of(p), p)
+    sim = Simulator(CARTPOLE_XML, initial_qpos=[1.8, 0.0], command_timeout=1.0)
+    steps, xs = int(round(loop.period / sim.timestep)), []
+    for _ in range(int(round(7.0 / loop.period))):
+        s = sim.state()
+        x = np.concatenate([s.position, s.velocity])
+        sim.set_command(loop.step(s.t, x, 0.0, s.t).u)
+        sim.step(steps)
+        xs.append(x)
+    xs = np.array(xs)
+    assert xs[:, 0].max() < 2.01 and upright_error(xs[-1, 1]) < 0.05
