@@ -63,3 +63,14 @@ nmpc_ros_launch:
   ros__parameters:
     watch: hinge
     tolerance: 0.05
+
+# Read by `nmpc-ros roa`: the goal LQR at the upright and its simulated checks.
+nmpc_ros_verification:
+  ros__parameters:
+    goal: [0.0, 3.141592653589793, 0.0, 0.0]
+    Q: [10.0, 10.0, 1.0, 1.0]
+    R: [0.1]
+    wrap_angles: [hinge]
+    control_dt: 0.005
+    settle_time: 6.0
+    tolerance: 0.01

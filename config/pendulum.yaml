@@ -22,3 +22,18 @@ planner_node:
     start: [0.0, 0.0]
     goal: [3.141592653589793, 0.0]
     R: [1.0]
+
+# Read by `nmpc-ros roa` and `nmpc-ros lqr-tree`: the goal LQR, its simulated checks, the tree's box.
+nmpc_ros_verification:
+  ros__parameters:
+    goal: [3.141592653589793, 0.0]
+    Q: [10.0, 1.0]
+    R: [15.0]
+    wrap_angles: [hinge]
+    control_dt: 0.005
+    settle_time: 4.0
+    tolerance: 0.01
+    box_lower: [-3.141592653589793, -8.0]
+    box_upper: [3.141592653589793, 8.0]
+    tree_horizon: 4.0
+    tree_knots: 60

@@ -4,7 +4,7 @@ import sys
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, plan, prepare, topics
+from . import echo, launch, plan, prepare, roa, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -26,6 +26,7 @@ def parser() -> argparse.ArgumentParser:
     launch.add_parser(sub)
     plan.add_parser(sub)
     prepare.add_parser(sub)
+    roa.add_parser(sub)
     return p
 
 

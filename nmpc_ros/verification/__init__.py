@@ -1,0 +1,1 @@
+"""Verification of controllers (no ROS): regions of attraction, funnels along plans, LQR-trees."""
