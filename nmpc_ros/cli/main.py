@@ -4,7 +4,7 @@ import sys
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, plan, prepare, roa, topics
+from . import echo, launch, lqr_tree, plan, prepare, roa, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -27,6 +27,7 @@ def parser() -> argparse.ArgumentParser:
     plan.add_parser(sub)
     prepare.add_parser(sub)
     roa.add_parser(sub)
+    lqr_tree.add_parser(sub)
     return p
 
 

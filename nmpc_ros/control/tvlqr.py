@@ -34,7 +34,8 @@ class TVLQR:
         S = care(A[-1], B[-1], self.Q, self.R)
         rhs = lambda j, S: self.Q + A[j].T @ S + S @ A[j] - S @ BRB[j] @ S  # noqa: E731  dS/d(-t)
         self.K = np.empty((n + 1, model.nu, model.nx))
-        self.K[n] = self.Rinv @ B[2 * n].T @ S
+        self.S = np.empty((n + 1, model.nx, model.nx))  # the cost-to-go Hessian on the grid (funnels use it)
+        self.K[n], self.S[n] = self.Rinv @ B[2 * n].T @ S, S
         h = self.t[1] - self.t[0]
         for i in range(n, 0, -1):  # RK4 backwards in time
             k1 = rhs(2 * i, S)
@@ -43,7 +44,7 @@ class TVLQR:
             k4 = rhs(2 * i - 2, S + h * k3)
             S = S + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             S = (S + S.T) / 2
-            self.K[i - 1] = self.Rinv @ B[2 * i - 2].T @ S
+            self.K[i - 1], self.S[i - 1] = self.Rinv @ B[2 * i - 2].T @ S, S
 
     def gain(self, t) -> np.ndarray:
         """K(t) (nu, nx), linearly interpolated; the final gain after the plan ends."""
