@@ -2,10 +2,10 @@
 estimated backwards from the goal's region by simulation (the sampling-based variant of Tedrake et al. 2010).
 
 At each funnel knot t_k (from the last to the first), starts are sampled in {V(t_k) ≤ ρ_cap} and simulated
-under the saturated TVLQR. A start fails when it leaves the funnel at a later knot (with that knot's ρ
-already fixed) or ends the plan outside the goal's region {V_goal ≤ ρ_goal}; ρ(t_k) is the least V of a
-failed start (ρ_cap if none failed). One batched simulation serves every knot: where a start goes does
-not depend on ρ. ρ is linear between knots. A sampled funnel is an estimate, not a certificate; fresh
+under the saturated TVLQR. A start fails when it leaves the funnel at a later time (where ρ is already
+fixed) before it reaches the goal's region {V_goal ≤ ρ_goal}, or never reaches it by the plan's end;
+ρ(t_k) is the least V of a failed start (times a margin; ρ_cap if none failed). One batched simulation
+serves every knot: where a start goes does not depend on ρ. A sampled funnel is an estimate, not a certificate; fresh
 samples inside it (verify) measure how often it is wrong.
 """
 from dataclasses import dataclass
@@ -74,45 +74,51 @@ def sample_ellipsoids(centers, S, rho, rng, radial_power: float) -> np.ndarray:
     return centers + np.linalg.solve(np.transpose(L, (0, 2, 1)), d[:, :, None])[:, :, 0]
 
 
-def _outcomes(simulate, branch, goal, rho_goal, knots, starts_per_knot, starts):
-    """V along each sampled trajectory at every later knot (B, K) and whether it ends in the goal region."""
-    B = len(starts)
-    k0 = np.repeat(np.arange(len(knots)), starts_per_knot)
-    t0 = branch.t[knots][k0]
-    xs = simulate(branch_policy(branch, goal), starts, branch.t[-1], t0)  # (steps + 1, B, nx)
-    step = np.rint((branch.t[knots][None, :] - t0[:, None]) / branch.dt).astype(int)  # (B, K) steps to knot
-    later = step >= 0
-    Vk = np.full((B, len(knots)), -np.inf)
-    rows, cols = np.nonzero(later)
-    Vk[rows, cols] = branch.V(knots[cols], xs[step[rows, cols], rows], goal.angles)
-    end = np.rint((branch.t[-1] - t0) / branch.dt).astype(int)
-    in_goal = goal.V(xs[end, np.arange(B)]) <= rho_goal
-    return k0, Vk, in_goal
+def _knots(N: int, every: int) -> np.ndarray:
+    return np.unique(np.r_[np.arange(0, N, every), N - 1])
+
+
+def _runs(simulate, branch, goal, rho_goal, i0, starts):
+    """For starts (B, nx) at grid indices i0 (B,): V at every later grid index (B, N) (−inf where the run
+    has not started yet or has already reached the goal's region) and whether it reached that region."""
+    B, N = len(starts), len(branch.t)
+    xs = simulate(branch_policy(branch, goal), starts, branch.t[-1], branch.t[i0])  # (N, B, nx)
+    V = np.full((B, N), -np.inf)
+    reached = np.zeros(B, bool)
+    for s in range(N):
+        i = i0 + s
+        live = (i < N) & ~reached
+        if not np.any(live):
+            break
+        V[live, i[live]] = branch.V(i[live], xs[s, live], goal.angles)
+        reached |= live & (goal.V(xs[s]) <= rho_goal)
+    return V, reached
 
 
 def estimate(branch: Branch, goal: GoalLQR, rho_goal: float, simulate, rng, knot_every: int = 20,
-             samples: int = 60, rho_cap: float = None) -> np.ndarray:
+             samples: int = 60, rho_cap: float = None, margin: float = 0.9) -> np.ndarray:
     """Set and return branch.rho (N,), estimated at every knot_every-th grid point (and the end).
 
-    simulate(policy, x0 (B, nx), T, t0 (B,)) -> states (steps + 1, B, nx) on the branch's grid.
-    rho_cap: the largest ρ tried (default 4 ρ_goal); the last knot's ρ is at most ρ_goal.
+    Between knots ρ takes the later knot's value, so a run from knot k is checked at every grid point
+    after it against levels already fixed. simulate(policy, x0 (B, nx), T, t0 (B,)) -> states
+    (steps + 1, B, nx) on the branch's grid. rho_cap: the largest ρ tried (default 4 ρ_goal). margin: the
+    least failed V is scaled by it (sampling misses some of the failures just inside).
     """
     N = len(branch.t)
-    knots = np.unique(np.r_[np.arange(0, N, knot_every), N - 1])
+    knots = _knots(N, knot_every)
     cap = 4 * rho_goal if rho_cap is None else rho_cap
-    centers = np.repeat(branch.x[knots], samples, axis=0)
-    Ss = np.repeat(branch.S[knots], samples, axis=0)
-    starts = sample_ellipsoids(centers, Ss, np.full(len(centers), cap), rng, radial_power=1.0)
-    k0, Vk, in_goal = _outcomes(simulate, branch, goal, rho_goal, knots, samples, starts)
-    rho = np.full(len(knots), cap)
+    i0 = np.repeat(knots, samples)
+    starts = sample_ellipsoids(branch.x[i0], branch.S[i0], np.full(len(i0), cap), rng, radial_power=1.0)
+    V, reached = _runs(simulate, branch, goal, rho_goal, i0, starts)
+    rho = np.zeros(N)
     rho[-1] = min(cap, rho_goal * _goal_scale(branch, goal))
-    for k in range(len(knots) - 1, -1, -1):
-        mine = k0 == k
-        left = np.any(Vk[mine][:, k + 1:] > rho[k + 1:], axis=1) | ~in_goal[mine]
-        if np.any(left):
-            rho[k] = min(rho[k], float(np.min(Vk[mine][left, k])))
-    branch.rho = np.interp(np.arange(N), knots, rho)
-    return branch.rho
+    for k in range(len(knots) - 2, -1, -1):
+        rho[knots[k] + 1:knots[k + 1]] = rho[knots[k + 1]]
+        mine = i0 == knots[k]
+        failed = ~reached[mine] | np.any(V[mine][:, knots[k] + 1:] > rho[knots[k] + 1:], axis=1)
+        rho[knots[k]] = margin * float(np.min(V[mine][failed, knots[k]])) if np.any(failed) else cap
+    branch.rho = rho
+    return rho
 
 
 def _goal_scale(branch, goal) -> float:
@@ -122,11 +128,10 @@ def _goal_scale(branch, goal) -> float:
 
 def verify(branch: Branch, goal: GoalLQR, rho_goal: float, simulate, rng, knot_every: int = 20,
            samples: int = 60):
-    """Fresh starts uniform in the funnel's ellipsoids at each knot: (tried, ending in the goal region)."""
-    N = len(branch.t)
-    knots = np.unique(np.r_[np.arange(0, N, knot_every), N - 1])
-    centers = np.repeat(branch.x[knots], samples, axis=0)
-    starts = sample_ellipsoids(centers, np.repeat(branch.S[knots], samples, axis=0),
-                               np.repeat(branch.rho[knots], samples), rng, radial_power=2 / branch.x.shape[1])
-    _, _, in_goal = _outcomes(simulate, branch, goal, rho_goal, knots, samples, starts)
-    return len(starts), int(np.sum(in_goal))
+    """Fresh starts uniform in the funnel's ellipsoids at each knot: (tried, that stayed in the funnel
+    until they reached the goal's region)."""
+    i0 = np.repeat(_knots(len(branch.t), knot_every), samples)
+    starts = sample_ellipsoids(branch.x[i0], branch.S[i0], branch.rho[i0], rng, radial_power=2 / branch.x.shape[1])
+    V, reached = _runs(simulate, branch, goal, rho_goal, i0, starts)
+    ok = reached & ~np.any(V > branch.rho[None], axis=1)
+    return len(starts), int(np.sum(ok))

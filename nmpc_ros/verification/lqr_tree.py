@@ -52,7 +52,7 @@ class Tree:
         cat = lambda name: np.concatenate([getattr(b, name) for b in self.branches]) if self.branches \
             else np.zeros((0,))  # noqa: E731
         g = self.goal
-        np.savez(path, robot=self.robot, x_goal=g.x_goal, u_goal=g.u_goal, S_goal=g.S, K_goal=g.K, u_min=g.u_min,
+        np.savez_compressed(path, robot=self.robot, x_goal=g.x_goal, u_goal=g.u_goal, S_goal=g.S, K_goal=g.K, u_min=g.u_min,
                  u_max=g.u_max, angles=np.asarray(g.angles, int), rho_goal=self.rho_goal,
                  offsets=np.cumsum([0] + [len(b.t) for b in self.branches]),
                  **{n: cat(n) for n in ('t', 'x', 'u', 'K', 'S', 'rho')})
@@ -119,7 +119,7 @@ class TreeController:
         return u
 
 
-def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, budget: int = 50, window: int = 60,
+def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, budget: int = 50, window: int = 200,
          max_samples: int = 5000, log=print) -> dict:
     """Add branches to ``tree`` until ``window`` consecutive samples are covered at the ``coverage`` rate,
     ``budget`` plans were tried, or ``max_samples`` were drawn. Returns the growth statistics.
@@ -143,7 +143,7 @@ def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, bu
         if branch is None:
             failed += 1
             continue
-        estimate(branch, tree.goal, tree.rho_goal, simulate, rng, knot_every=40, samples=30)
+        estimate(branch, tree.goal, tree.rho_goal, simulate, rng, knot_every=20, samples=40)
         tree.branches.append(branch)
         recent = np.mean(covered[-window:])
         log(f'branch {len(tree.branches)} from {np.round(x0, 2).tolist()}: funnel ρ(0) = {branch.rho[0]:.3g}; '
