@@ -23,6 +23,33 @@ planner_node:
     goal: [3.141592653589793, 0.0]
     R: [1.0]
 
+# NMPC to upright (multiple shooting, RK4, 3 s horizon), and the fallback of `mode: lqr_tree` outside the
+# tree's funnels (`nmpc-ros launch --robot pendulum --mode lqr_tree --tree TREE`).
+nmpc_node:
+  ros__parameters:
+    mode: setpoint
+    rate: 100.0
+    horizon_steps: 60
+    dt: 0.05
+    setpoint: [3.141592653589793, 0.0]
+    Q: [10.0, 1.0]
+    R: [0.1]
+    Qf: [100.0, 10.0]
+    solver: fatrop          # not JIT-compiled: ~5 ms warm on this machine, enough for a fallback
+    solver_options:
+      fatrop:
+        fatrop:
+          max_iter: 200
+    wrap_angles: [hinge]
+    state_timeout: 0.2
+    tree_file: ''
+
+# Read by `nmpc-ros launch` only: the summary times when |hinge - goal| < tolerance for good.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: hinge
+    tolerance: 0.05
+
 # Read by `nmpc-ros roa` and `nmpc-ros lqr-tree`: the goal LQR, its simulated checks, the tree's box.
 nmpc_ros_verification:
   ros__parameters:

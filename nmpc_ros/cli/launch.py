@@ -30,6 +30,7 @@ def add_parser(sub):
     p = sub.add_parser('launch', help='start the nodes for a robot; Ctrl-C stops them all')
     p.add_argument('--robot', default='cartpole', help='config/<robot>.yaml to use (default cartpole)')
     p.add_argument('--mode', choices=controller.MODES, help='controller mode (default: the config\'s)')
+    p.add_argument('--tree', metavar='TREE', help='LQR-tree file for --mode lqr_tree (nmpc-ros lqr-tree --out)')
     p.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0 = until Ctrl-C)')
     p.add_argument('--nodes', nargs='+', choices=sorted(NODES),
                    help='which nodes to start (default: every node the robot\'s config has a section for)')
@@ -78,6 +79,8 @@ def configured_nodes(path) -> list:
 
 def run(args) -> int:
     settings, schedule = overrides(args.set, args.mode), pushes(args.push)
+    if args.tree:
+        settings.setdefault('nmpc_node', {})['tree_file'] = str(Path(args.tree).resolve())
     path = config.robot_file(args.robot)
     nodes = args.nodes or configured_nodes(path)
     recording = 'nmpc' in nodes and 'sim' in nodes

@@ -26,18 +26,25 @@ def add_parser(sub):
 
 
 def builder(p, model, goal):
-    """plan_branch(x0) for grow: a Hermite-Simpson plan to the goal (angles to the nearest turn), its TVLQR."""
+    """plan_branch(x0) for grow: a Hermite-Simpson plan to the goal and its TVLQR. The goal's angles are
+    tried at the nearest turn, then one turn ahead in the direction of motion, then one turn behind."""
     pl = planner.Planner(planner.configured(p['robot']))
     dt, T = p['control_dt'], p['tree_horizon']
+    angles = np.isin(np.arange(model.nx), goal.angles)
+    rates = np.isin(np.arange(model.nx), np.asarray(goal.angles, int) + model.nq)
 
     def plan_branch(x0):
-        target = goal.x_goal + np.where(np.isin(np.arange(model.nx), goal.angles),
-                                        x0 - goal.x_goal - roa.wrapped((x0 - goal.x_goal)[None], goal.angles)[0], 0)
-        plan = pl.plan(start=x0, goal=target, horizon=T, knots=p['tree_knots'], dense_samples=int(round(T / dt)) + 1)
-        if not plan.success:
-            return None
-        tv = TVLQR(model, PlanReference(*plan.dense), p['Q'], p['R'], angles=list(goal.angles))
-        return Branch.from_tvlqr(tv, dt)
+        nearest = goal.x_goal + np.where(angles, x0 - goal.x_goal - roa.wrapped((x0 - goal.x_goal)[None],
+                                                                                   goal.angles)[0], 0)
+        ahead = np.zeros(model.nx)
+        ahead[angles] = 2 * np.pi * np.where(x0[rates] >= 0, 1.0, -1.0)
+        for target in (nearest, nearest + ahead, nearest - ahead):
+            plan = pl.plan(start=x0, goal=target, horizon=T, knots=p['tree_knots'],
+                           dense_samples=int(round(T / dt)) + 1)
+            if plan.success:
+                tv = TVLQR(model, PlanReference(*plan.dense), p['Q'], p['R'], angles=list(goal.angles))
+                return Branch.from_tvlqr(tv, dt)
+        return None
     return plan_branch
 
 

@@ -7,7 +7,7 @@ from ..config import Param, ParameterError, non_negative, one_of, positive
 from ..solvers import SOLVERS
 from ..transcription import METHODS
 
-MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
+MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti',)) + ' (rti: one SQP step per period)',
@@ -26,6 +26,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('wrap_angles', 'strs', [], 'state components (names) that are angles: a full turn is the same state'),
     Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal); needed in tvlqr mode'),
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
+    Param('tree_file', 'str', '', 'lqr_tree mode: the LQR-tree file (nmpc-ros lqr-tree --out); NMPC to the setpoint '
+          'outside its funnels'),
     Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service asked at start-up'),
     Param('plan_topic', 'str', '/planner_node/trajectory', 'plans to follow (transient-local)'),
     Param('plan_method', 'str', '', 'method of the start-up plan ("" = the planner\'s)'),

@@ -2,7 +2,8 @@
 latest state into a command that is always finite and within the actuator limits.
 
 Modes: setpoint (NMPC to a fixed state), track (NMPC along a plan), tvlqr (TVLQR along a plan),
-open_loop (replay the plan's controls; a baseline that shows why feedback is needed).
+open_loop (replay the plan's controls; a baseline that shows why feedback is needed), lqr_tree (a saved
+LQR-tree, control/lqr_tree.py; NMPC to the setpoint, WARN, outside all its funnels).
 Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR.
 A failed NMPC solve -> the previous solution shifted to now while it lasts (WARN), then the safe
 command (ERROR). Every command is clamped to the limits; a non-finite one becomes the safe command.
@@ -13,6 +14,7 @@ import numpy as np
 
 from . import settings
 from .nmpc import NMPC
+from .lqr_tree import TreeFollower
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
 
@@ -61,7 +63,8 @@ class ControlLoop:
         self.angles = self.v['angles']
         self.track_angles = AngleTracker(self.angles)
         self.nmpc = None
-        if self.mode in ('setpoint', 'track'):
+        self.tree = TreeFollower(model, params['tree_file']) if self.mode == 'lqr_tree' else None
+        if self.mode in ('setpoint', 'track', 'lqr_tree'):
             self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
         self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
@@ -104,13 +107,21 @@ class ControlLoop:
             return self._safe(f'{self.mode}: waiting for a plan')
         if self.mode == 'tvlqr':
             return self._clamped(Command(self.tvlqr.command(t - self.plan_start, x), 'OK', 'tvlqr'))
+        if self.tree:
+            c = self.tree.command(t, x)
+            if c:
+                return self._clamped(Command(c[0], 'OK', c[1]))
+            c = self._nmpc(t, x)
+            c.level = 'ERROR' if c.level == 'ERROR' else 'WARN'
+            c.message = f'outside every funnel of the LQR-tree: NMPC fallback, {c.message}'
+            return c
         if self.mode == 'open_loop':
             return self._clamped(Command(self.plan.at(t - self.plan_start)[1][0], 'OK', 'open loop replay'))
         return self._nmpc(t, x)
 
     def _nmpc(self, t, x) -> Command:
         times = self.nmpc.horizon_times(t)
-        ref = self.setpoint if self.mode == 'setpoint' else self.plan
+        ref = self.plan if self.mode == 'track' else self.setpoint
         x_ref, u_ref = ref.at(times - (self.plan_start if self.mode == 'track' else 0.0))
         r = self.nmpc.step(self.track_angles(x, x_ref[0]), x_ref, u_ref, t)
         self.window.solve_times.append(r.solve_time)

@@ -80,7 +80,8 @@ class Tree:
 
 
 class TreeController:
-    """Runs a Tree for B states at once, stepping every dt seconds (the branches' grid step).
+    """Runs a Tree for B states at once; a followed branch advances by the time between calls (rounded to
+    its grid step; at least one step).
 
     A state in the goal's region gets the goal LQR. A state following a branch keeps following it while
     its funnel holds it; otherwise the funnel holding it with the least time to go is chosen. A state in
@@ -90,6 +91,7 @@ class TreeController:
     def __init__(self, tree: Tree, B: int = 1):
         self.tree = tree
         self.branch, self.index = np.full(B, -1), np.zeros(B, int)
+        self.last_t = None
 
     def __call__(self, t, x):
         """Commands (B, nu) for states x (B, nx); sets self.mode (B,) to OUTSIDE, GOAL or FOLLOW."""
@@ -98,10 +100,13 @@ class TreeController:
         u = g.command(x)
         in_goal = g.V(x) <= tree.rho_goal
         keep = np.zeros(len(x), bool)
-        for b, br in enumerate(tree.branches):  # still inside the funnel being followed, one step on?
+        t = float(np.max(t))
+        elapsed = 0.0 if self.last_t is None else t - self.last_t
+        self.last_t = t
+        for b, br in enumerate(tree.branches):  # still inside the funnel being followed, that much later?
             mine = (self.branch == b) & ~in_goal
             if np.any(mine):
-                i = np.minimum(self.index[mine] + 1, len(br.t) - 1)
+                i = np.minimum(self.index[mine] + max(1, int(round(elapsed / br.dt))), len(br.t) - 1)
                 ok = br.V(i, x[mine], g.angles) <= br.rho[i]
                 rows = np.flatnonzero(mine)[ok]
                 keep[rows], self.index[rows] = True, i[ok]
@@ -119,7 +124,7 @@ class TreeController:
         return u
 
 
-def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, budget: int = 50, window: int = 200,
+def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, budget: int = 50, window: int = 300,
          max_samples: int = 5000, log=print) -> dict:
     """Add branches to ``tree`` until ``window`` consecutive samples are covered at the ``coverage`` rate,
     ``budget`` plans were tried, or ``max_samples`` were drawn. Returns the growth statistics.
@@ -143,7 +148,7 @@ def grow(tree: Tree, plan_branch, simulate, box, rng, coverage: float = 0.95, bu
         if branch is None:
             failed += 1
             continue
-        estimate(branch, tree.goal, tree.rho_goal, simulate, rng, knot_every=20, samples=40)
+        estimate(branch, tree.goal, tree.rho_goal, simulate, rng, knot_every=20, samples=60)
         tree.branches.append(branch)
         recent = np.mean(covered[-window:])
         log(f'branch {len(tree.branches)} from {np.round(x0, 2).tolist()}: funnel ρ(0) = {branch.rho[0]:.3g}; '

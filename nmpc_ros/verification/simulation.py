@@ -3,6 +3,7 @@
 A policy maps (t (B,), x (B, nx)) to u (B, nu); it is held for ``control_dt`` seconds (zero-order hold).
 The state x = [q; v] is in the model's state order (joint order of the MJCF, then the rates).
 """
+import casadi as ca
 import mujoco
 import numpy as np
 from mujoco import rollout
@@ -40,18 +41,17 @@ def model_closed_loop(model, policy, x0, T: float, control_dt: float, t0=None, s
     """States (steps + 1, B, nx) at the control instants of B closed loops on the CasADi ``model``,
     integrated by RK4 with ``substeps`` steps per control interval."""
     B, steps = len(x0), int(round(T / control_dt))
-    f = model.f.map(B)
-    rhs = lambda x, u: np.asarray(f(x.T, u.T)).T  # noqa: E731
+    x, u = ca.SX.sym('x', model.nx), ca.SX.sym('u', model.nu)
+    h, xn = control_dt / substeps, x
+    for _ in range(substeps):  # one CasADi call per control interval for the whole batch
+        k1 = model.f(xn, u)
+        k2 = model.f(xn + h / 2 * k1, u)
+        k3 = model.f(xn + h / 2 * k2, u)
+        xn = xn + h / 6 * (k1 + 2 * k2 + 2 * k3 + model.f(xn + h * k3, u))
+    interval = ca.Function('interval', [x, u], [xn]).map(B)
     t0 = np.zeros(B) if t0 is None else np.asarray(t0, float)
-    h = control_dt / substeps
     xs = np.empty((steps + 1, B, model.nx))
-    xs[0] = x = np.asarray(x0, float)
+    xs[0] = np.asarray(x0, float)
     for k in range(steps):
-        u = policy(t0 + k * control_dt, x)
-        for _ in range(substeps):
-            k1 = rhs(x, u)
-            k2 = rhs(x + h / 2 * k1, u)
-            k3 = rhs(x + h / 2 * k2, u)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + rhs(x + h * k3, u))
-        xs[k + 1] = x
+        xs[k + 1] = interval(xs[k].T, policy(t0 + k * control_dt, xs[k]).T).full().T
     return xs
