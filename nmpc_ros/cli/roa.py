@@ -51,7 +51,7 @@ def run(args) -> int:
            'controller': 'u = clip(u_goal - K (x - x_goal), u_min, u_max), angle errors wrapped',
            'rho_certified': cert.rho, 'rho_inner': cert.rho_inner, 'rho_simulated': rho_sim,
            'rho_search_cap': cap, 'ratio_certified_to_simulated': cert.rho / rho_sim, 'method': cert.method,
-           'certificate_boxes': cert.boxes, 'certificate_seconds': cert.seconds,
+           'certificate_boxes': cert.boxes, 'certificate_seconds': cert.seconds, 'certificate_budget_spent': cert.exhausted,
            'simulated_starts': args.samples, 'simulated_seconds': t_sim,
            'verify_starts': int(args.verify), 'verify_converged': int(np.sum(inside_ok)), 'verify_seconds': t_verify,
            'settle_time': p['settle_time'], 'tolerance': p['tolerance'], 'control_dt': p['control_dt']}

@@ -87,13 +87,14 @@ def goal_lqr(model, x_goal, Q, R, u_goal=None, angles=()) -> GoalLQR:
 @dataclass
 class Certificate:
     """rho: certified level; rho_inner: the inner ball proven by the Hessian; rho_max: the searched cap;
-    boxes: boxes evaluated; seconds: wall time."""
+    boxes: boxes evaluated; seconds: wall time; exhausted: the box budget ended the search."""
 
     rho: float
     rho_inner: float
     rho_max: float
     boxes: int
     seconds: float
+    exhausted: bool = False   # the box budget ran out first: rho is still sound, only less tight
     method: str = METHOD
 
 
@@ -118,29 +119,41 @@ def angle_cap(lqr) -> float:
     return float(min((np.pi ** 2 / Sinv[i, i] for i in lqr.angles), default=np.inf))
 
 
-def inner_level(model, lqr, rho_max: float, halvings: int = 40) -> float:
-    """The largest ρ_in = (r_sat 2^-k)² ≤ rho_max on which the unsaturated Hessian test proves V̇ < 0."""
+def inner_level(model, lqr, rho_max: float, halvings: int = 40, refinements: int = 12) -> float:
+    """The largest ρ_in ≤ min(r_sat², rho_max) found (halving, then bisection) on which the unsaturated
+    Hessian test proves V̇ < 0; r_sat is the radius in z where the saturation starts."""
     vdot, z, Lit = _vdot(model, lqr, saturated=False)
     H = IntervalFunction(ca.Function('H', [z], [ca.vec(ca.hessian(vdot, z)[0])]))
     KL = lqr.K @ Lit
     room = np.minimum(lqr.u_max - lqr.u_goal, lqr.u_goal - lqr.u_min)
     r = min(float(np.min(room / np.linalg.norm(KL, axis=1))), np.sqrt(rho_max))
     n = model.nx
-    for _ in range(halvings):
+
+    def proven(r):
         lo, hi = H(-r * np.ones((1, n)), r * np.ones((1, n)))
         lo, hi = lo.reshape(n, n), hi.reshape(n, n)
         mid, rad = (lo + hi) / 2, (hi - lo) / 2
-        if np.all(np.isfinite(lo)) and np.max(np.linalg.eigvalsh((mid + mid.T) / 2)) + np.linalg.norm(rad, 2) < 0:
+        return bool(np.all(np.isfinite(lo)) and
+                    np.max(np.linalg.eigvalsh((mid + mid.T) / 2)) + np.linalg.norm(rad, 2) < 0)
+
+    if proven(r):
+        return r * r
+    for _ in range(halvings):
+        bad, r = r, r / 2
+        if proven(r):
+            for _ in range(refinements):
+                mid = (r + bad) / 2
+                r, bad = (mid, bad) if proven(mid) else (r, mid)
             return r * r
-        r /= 2
     raise ValueError('could not prove V̇ < 0 near the goal (is the LQR stabilizing?)')
 
 
 def certify(model, lqr, rho_max: float = np.inf, min_width: float = 2.0 ** -8, batch: int = 20_000,
-            max_boxes: int = 20_000_000) -> Certificate:
+            max_boxes: int = 3_000_000) -> Certificate:
     """The certified ρ ≤ min(rho_max, angle_cap) for ``lqr`` on ``model`` (see the module docstring).
 
-    min_width: smallest box side, relative to the box's distance √V from the goal. Raises ValueError after max_boxes boxes.
+    min_width: smallest box side, relative to the box's distance √V from the goal. After max_boxes boxes
+    the search stops with the least V of the boxes left (still sound).
     """
     start = time.perf_counter()
     rho_max = min(rho_max, angle_cap(lqr))
@@ -152,7 +165,7 @@ def certify(model, lqr, rho_max: float = np.inf, min_width: float = 2.0 ** -8, b
     G = IntervalFunction(ca.Function('dVdot', [z], [ca.gradient(vdot, z)]))
     n, R = model.nx, np.sqrt(rho_max)
     lo, hi = -R * np.ones((1, n)), R * np.ones((1, n))
-    best, evaluated = rho_max, 0
+    best, evaluated, exhausted = rho_max, 0, False
     while len(lo):
         v_lo = np.sum(np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(lo ** 2, hi ** 2)), axis=1)
         v_hi = np.sum(np.maximum(lo ** 2, hi ** 2), axis=1)
@@ -164,8 +177,10 @@ def certify(model, lqr, rho_max: float = np.inf, min_width: float = 2.0 ** -8, b
         if not len(blo):
             break
         evaluated += len(blo)
-        if evaluated > max_boxes:
-            raise ValueError(f'certify: gave up after {max_boxes} boxes (raise min_width or lower rho_max)')
+        if evaluated > max_boxes:  # out of budget: every box left still bounds ρ by its least V
+            best = min(best, max(float(np.min(np.r_[bv, v_lo[batch:]])), rho_in))
+            exhausted = True
+            break
         c = (blo + bhi) / 2
         natural = F(blo, bhi)[1].ravel()
         g_lo, g_hi = G(blo, bhi)  # mean-value form: V̇(c) + Σ [g]ᵢ [−dᵢ, dᵢ]
@@ -185,7 +200,7 @@ def certify(model, lqr, rho_max: float = np.inf, min_width: float = 2.0 ** -8, b
         left_hi[rows, axis], right_lo[rows, axis] = mid, mid
         lo = np.concatenate([lo, blo, right_lo])
         hi = np.concatenate([hi, left_hi, bhi])
-    return Certificate(float(best), float(rho_in), float(rho_max), evaluated, time.perf_counter() - start)
+    return Certificate(float(best), float(rho_in), float(rho_max), evaluated, time.perf_counter() - start, exhausted)
 
 
 def sample_level_set(lqr, rho: float, n: int, rng) -> np.ndarray:
