@@ -2,7 +2,6 @@
 ``nmpc-ros launch --mode lqr_tree --tree``; the WARN and NMPC fallback outside every funnel; a missing tree
 file refused at start-up. ~2 min on a loaded 2-core machine (three 10 s closed loops)."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

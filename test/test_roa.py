@@ -6,10 +6,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from nmpc_ros import problems
+from nmpc_ros import config, problems
 from nmpc_ros.verification import roa, settings, simulation
 from nmpc_ros.verification.interval import IntervalFunction
-from nmpc_ros import config
 from rosproc import cli, run
 
 
@@ -23,7 +22,8 @@ def pendulum():
 
 def test_interval_enclosure_contains_every_sampled_value():
     x = ca.SX.sym('x', 2)
-    expr = ca.sin(3 * x[0]) * ca.cos(x[1]) / (2 + x[0] ** 2) + ca.if_else(x[1] > 0.3, x[0] ** 3, -x[1]) + ca.sqrt(x[1] ** 2)
+    expr = (ca.sin(3 * x[0]) * ca.cos(x[1]) / (2 + x[0] ** 2) + ca.if_else(x[1] > 0.3, x[0] ** 3, -x[1])
+            + ca.sqrt(x[1] ** 2))
     f = ca.Function('f', [x], [expr])
     F = IntervalFunction(f)
     rng = np.random.default_rng(1)

@@ -13,7 +13,7 @@ from ..verification.lqr_tree import OUTSIDE, Tree, TreeController, grow
 
 
 def add_parser(sub):
-    p = sub.add_parser('lqr-tree', help='grow an LQR-tree (plans, TVLQR, funnels) and verify its coverage on MuJoCo')
+    p = sub.add_parser('lqr-tree', help='grow an LQR-tree (plans, TVLQR, funnels), verify its coverage on MuJoCo')
     p.add_argument('--robot', default='pendulum', help='config/<robot>.yaml with an nmpc_ros_verification section')
     p.add_argument('--coverage', type=float, default=0.95, help='target fraction of covered samples (default 0.95)')
     p.add_argument('--budget', type=int, default=40, help='most plans to try (default 40)')

@@ -51,12 +51,13 @@ def run(args) -> int:
            'controller': 'u = clip(u_goal - K (x - x_goal), u_min, u_max), angle errors wrapped',
            'rho_certified': cert.rho, 'rho_inner': cert.rho_inner, 'rho_simulated': rho_sim,
            'rho_search_cap': cap, 'ratio_certified_to_simulated': cert.rho / rho_sim, 'method': cert.method,
-           'certificate_boxes': cert.boxes, 'certificate_seconds': cert.seconds, 'certificate_budget_spent': cert.exhausted,
+           'certificate_boxes': cert.boxes, 'certificate_seconds': cert.seconds,
+           'certificate_budget_spent': cert.exhausted,
            'simulated_starts': args.samples, 'simulated_seconds': t_sim,
            'verify_starts': int(args.verify), 'verify_converged': int(np.sum(inside_ok)), 'verify_seconds': t_verify,
            'settle_time': p['settle_time'], 'tolerance': p['tolerance'], 'control_dt': p['control_dt']}
     print(f'{args.robot}: rho_certified {cert.rho:.5g} ({cert.boxes} boxes, {cert.seconds:.2f} s), rho_simulated '
-          f'{rho_sim:.5g} ({args.samples} MuJoCo starts, {t_sim:.1f} s), ratio {cert.rho / rho_sim:.3f}; '
+          f'{rho_sim:.5g} ({args.samples} MuJoCo starts, {t_sim:.1f} s), ratio {cert.rho / rho_sim:.3g}; '
           f'{int(np.sum(inside_ok))}/{args.verify} starts inside the certified set converged ({t_verify:.1f} s)')
     if args.json:
         with open(args.json, 'w') as f:

@@ -49,13 +49,13 @@ class Tree:
 
     def save(self, path):
         """Write the tree to an .npz file (branches concatenated; ``offsets`` separate them)."""
-        cat = lambda name: np.concatenate([getattr(b, name) for b in self.branches]) if self.branches \
-            else np.zeros((0,))  # noqa: E731
+        if not self.branches:
+            raise ValueError('an LQR-tree without branches: nothing to save')
         g = self.goal
-        np.savez_compressed(path, robot=self.robot, x_goal=g.x_goal, u_goal=g.u_goal, S_goal=g.S, K_goal=g.K, u_min=g.u_min,
-                 u_max=g.u_max, angles=np.asarray(g.angles, int), rho_goal=self.rho_goal,
-                 offsets=np.cumsum([0] + [len(b.t) for b in self.branches]),
-                 **{n: cat(n) for n in ('t', 'x', 'u', 'K', 'S', 'rho')})
+        branches = {n: np.concatenate([getattr(b, n) for b in self.branches]) for n in ('t', 'x', 'u', 'K', 'S', 'rho')}
+        np.savez_compressed(path, robot=self.robot, x_goal=g.x_goal, u_goal=g.u_goal, S_goal=g.S, K_goal=g.K,
+                            u_min=g.u_min, u_max=g.u_max, angles=np.asarray(g.angles, int), rho_goal=self.rho_goal,
+                            offsets=np.cumsum([0] + [len(b.t) for b in self.branches]), **branches)
 
     @classmethod
     def load(cls, path) -> 'Tree':

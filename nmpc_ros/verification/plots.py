@@ -26,7 +26,8 @@ def plot_roa(path, model, lqr, starts, ok, rho_cert, rho_sim, title):
     fig, ax = plt.subplots(figsize=(7, 5.5))
     ax.plot(starts[ok, i], starts[ok, j], '.', ms=2, color='tab:green', label='converged (MuJoCo)')
     ax.plot(starts[~ok, i], starts[~ok, j], '.', ms=2, color='tab:red', label='did not converge')
-    for rho, style, name in ((rho_cert, 'b-', f'certified ρ = {rho_cert:.4g}'), (rho_sim, 'k--', f'simulated ρ = {rho_sim:.4g}')):
+    for rho, style, name in ((rho_cert, 'b-', f'certified ρ = {rho_cert:.4g}'),
+                             (rho_sim, 'k--', f'simulated ρ = {rho_sim:.4g}')):
         e = ellipse(lqr.x_goal, lqr.S, rho, (i, j))
         ax.plot(e[:, 0], e[:, 1], style, lw=1.5, label=name)
     ax.set_xlabel(f'{model.state_names[i]}'), ax.set_ylabel(f'{model.state_names[j]}')
