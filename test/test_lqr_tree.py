@@ -1,5 +1,7 @@
 """Funnels along a TVLQR plan, the LQR-tree file and controller (one branch grown here), ``nmpc-ros lqr-tree``.
-~40 s on a loaded 2-core machine (one plan, one funnel estimate and its verification, short MuJoCo runs)."""
+~15 s, plus ~1.5 min for the command-line coverage test (a loaded 2-core machine)."""
+import json
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,7 @@ from nmpc_ros import config, problems
 from nmpc_ros.cli.lqr_tree import builder
 from nmpc_ros.verification import funnel, roa, settings, simulation
 from nmpc_ros.verification.lqr_tree import FOLLOW, GOAL, OUTSIDE, Tree, TreeController
+from rosproc import cli, run
 
 KNOT_EVERY, SAMPLES = 80, 30
 
@@ -77,3 +80,16 @@ def test_missing_or_malformed_tree_file(tmp_path):
     np.savez(tmp_path / 'other.npz', a=np.zeros(3))
     with pytest.raises(ValueError, match='not an LQR-tree file'):
         Tree.load(tmp_path / 'other.npz')
+
+
+def test_cli_grows_a_tree_that_covers_95_percent_of_the_box(tmp_path):
+    """The whole pipeline: growth to 95 % coverage (~30 s), funnel checks, 300 fresh starts on MuJoCo (the
+    command's default is 1000). ~1.5 min on a loaded 2-core machine."""
+    out, js = tmp_path / 'tree.npz', tmp_path / 'tree.json'
+    r = run(cli('lqr-tree', '--robot', 'pendulum', '--coverage', '0.95', '--budget', '60', '--verify', '300',
+                '--out', out, '--json', js), timeout=580)
+    assert r.returncode == 0, r.stdout + r.stderr
+    d = json.loads(js.read_text())
+    assert d['verify_fraction'] >= 0.95 and d['verify_starts'] == 300
+    assert len(d['failures']) == 300 - d['verify_converged']
+    assert len(Tree.load(out).branches) == d['branches'] >= 1

@@ -7,7 +7,7 @@ import numpy as np
 from .. import config, planner, problems
 from ..control.reference import PlanReference
 from ..control.tvlqr import TVLQR
-from ..verification import roa, settings, simulation
+from ..verification import funnel, roa, settings, simulation
 from ..verification.funnel import Branch
 from ..verification.lqr_tree import OUTSIDE, Tree, TreeController, grow
 
@@ -64,6 +64,9 @@ def run(args) -> int:
     tree.save(args.out)
     print(f'{args.robot}: {stats["branches"]} branches from {stats["samples"]} samples in {stats["seconds"]:.0f} s, '
           f'{stats["window_coverage"]:.0%} of the last samples covered; saved to {args.out}')
+    tried, kept = np.sum([funnel.verify(b, goal, cert.rho, simulate, rng) for b in tree.branches], axis=0)
+    print(f'funnels: {kept}/{tried} fresh samples inside them stayed in them until the goal region '
+          f'({kept / tried:.1%}, CasADi model)')
     lo, hi = box
     starts = lo + (hi - lo) * rng.random((args.verify, model.nx))
     ctl = TreeController(tree, args.verify)
@@ -79,7 +82,8 @@ def run(args) -> int:
     xs = simulation.mujoco_closed_loop(config.resolve(p['mjcf']), policy, starts, p['tree_horizon'] + p['settle_time'],
                                        p['control_dt'])
     ok = roa.converged(goal, xs[-1], p['tolerance']) & ~left  # the goal reached, by the tree alone
-    result = dict(stats, robot=args.robot, rho_goal=cert.rho, verify_starts=args.verify,
+    result = dict(stats, robot=args.robot, rho_goal=cert.rho, funnel_samples=int(tried), funnel_samples_ok=int(kept),
+                  verify_starts=args.verify,
                   verify_converged=int(np.sum(ok)), verify_fraction=float(np.mean(ok)) if args.verify else None,
                   verify_started_outside=int(np.sum(outside0)), verify_seconds=time.perf_counter() - t0,
                   left_the_funnels=int(np.sum(left)), failures=starts[~ok].tolist())
