@@ -81,3 +81,5 @@ def test_a_missing_tree_file_is_refused_at_start_up(tmp_path):
     assert r.returncode != 0 and 'tree_file' in r.stderr + r.stdout, r.stderr
     r = run(node_argv('nmpc_node', PENDULUM_YAML, {'nmpc_node:mode': 'lqr_tree'}), timeout=60.0)
     assert r.returncode != 0 and 'needs tree_file' in r.stderr + r.stdout, r.stderr
+    r = run(node_argv('nmpc_node', PENDULUM_YAML, {'nmpc_node:tree_file': str(tmp_path / 'none.npz')}), timeout=60.0)
+    assert r.returncode != 0 and 'only used in lqr_tree mode' in r.stderr + r.stdout, r.stderr

@@ -31,3 +31,12 @@ class TreeFollower:
             return u, 'lqr_tree: goal LQR (inside the certified region)'
         b, i = self.controller.branch[0], self.controller.index[0]
         return u, f'lqr_tree: branch {b}, {self.tree.branches[b].t[-1] - self.tree.branches[b].t[i]:.2f} s to go'
+
+
+def follower(model, params: dict):
+    """The TreeFollower in lqr_tree mode, None otherwise; a tree_file given for another mode is refused."""
+    if params['mode'] != 'lqr_tree':
+        if params['tree_file']:
+            raise ParameterError(f'tree_file: only used in lqr_tree mode, the mode is {params["mode"]}')
+        return None
+    return TreeFollower(model, params['tree_file'])

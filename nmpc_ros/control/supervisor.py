@@ -14,7 +14,7 @@ import numpy as np
 
 from . import settings
 from .nmpc import NMPC
-from .lqr_tree import TreeFollower
+from .lqr_tree import follower
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
 
@@ -63,7 +63,7 @@ class ControlLoop:
         self.angles = self.v['angles']
         self.track_angles = AngleTracker(self.angles)
         self.nmpc = None
-        self.tree = TreeFollower(model, params['tree_file']) if self.mode == 'lqr_tree' else None
+        self.tree = follower(model, params)
         if self.mode in ('setpoint', 'track', 'lqr_tree'):
             self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
         self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
