@@ -34,7 +34,6 @@ class Tree:
         B = len(x)
         best_b, best_i, best_ttg = np.full(B, -1), np.zeros(B, int), np.full(B, np.inf)
         for b, br in enumerate(self.branches):
-            N = len(br.t)
             e = x[:, None, :] - br.x[None]  # (B, N, nx)
             for a in self.goal.angles:
                 e[..., a] = (e[..., a] + np.pi) % (2 * np.pi) - np.pi
