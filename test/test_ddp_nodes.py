@@ -23,12 +23,12 @@ def test_plan_service_and_cli_give_the_same_ddp_plan(ros, tmp_path):
         res = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
                        PlanTrajectory.Request(horizon=2.0, knots=50, method='ddp'), timeout=60.0)
         bad = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
-                       PlanTrajectory.Request(horizon=0.0, knots=50, method='ilqr'), timeout=60.0)
+                       PlanTrajectory.Request(free_final_time=True, knots=50, method='ilqr'), timeout=60.0)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)
     assert np.allclose(x, local['x'], atol=1e-9) and np.allclose(u, local['u'], atol=1e-9)
     assert res.cost == pytest.approx(local['cost'], rel=1e-12) and res.iterations == local['iterations']
-    assert not bad.success and 'free final time' in bad.message
+    assert not bad.success and 'free_final_time' in bad.message
 
 
 def test_ilqr_closed_loop_swings_up_and_balances(ros, tmp_path, record_property):

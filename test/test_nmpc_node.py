@@ -244,3 +244,33 @@ def test_launch_waits_for_a_controller_that_is_still_compiling(ros, tmp_path):
     s = json.loads(summary.read_text())
     assert s['duration_s'] > 2.5 and s['solve_time_ms']['steps'] > 100, s
     assert not list((tmp_path / 'cache').glob('*.build-*'))
+
+
+def lifecycle(ros, transition=None):
+    """The node's lifecycle state label, after ``transition`` (a lifecycle_msgs Transition id) if given."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    if transition is not None:
+        res = ros.call(ChangeState, '/nmpc_node/change_state',
+                       ChangeState.Request(transition=Transition(id=transition)), timeout=120.0)
+        assert res.success
+    return ros.call(GetState, '/nmpc_node/get_state', timeout=30.0).current_state.label
+
+
+def test_nmpc_node_is_a_lifecycle_node(ros, spawn):
+    """Issue 8: with autostart false it waits unconfigured (publishing nothing), commands the safe value
+    while inactive, commands once active, and the safe value again after deactivate."""
+    from lifecycle_msgs.msg import Transition
+    spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:autostart': 'false'}))
+    assert ros.spin_until(lambda: ros.node.count_publishers(COMMANDS) == 0 and
+                          lifecycle(ros) == 'unconfigured', 30.0)
+    tipped = [joint_state(['slider', 'hinge'], [0.0, np.pi - 0.3], [0.0, 0.0]) for _ in range(400)]
+    assert lifecycle(ros, Transition.TRANSITION_CONFIGURE) == 'inactive'
+    cmds, _ = drive(ros, tipped, 1.0)
+    assert cmds and np.all(np.array(cmds) == 0.0)
+    assert lifecycle(ros, Transition.TRANSITION_ACTIVATE) == 'active'
+    cmds, _ = drive(ros, tipped, 1.0)
+    assert np.max(np.abs(cmds)) > 1.0
+    assert lifecycle(ros, Transition.TRANSITION_DEACTIVATE) == 'inactive'
+    cmds, _ = drive(ros, tipped, 1.0)
+    assert np.all(np.array(cmds[-20:]) == 0.0)

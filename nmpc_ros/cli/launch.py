@@ -18,6 +18,7 @@ from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
+from .lifecycle import Activation
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
@@ -155,16 +156,25 @@ def run(args) -> int:
                           if code is not None else f'[launch] no /joint_states from sim_node within {STARTUP_S} s',
                           file=sys.stderr)
                 settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
+                settings['nmpc_node'].setdefault('autostart', 'false')  # the launcher drives its lifecycle
                 nodes = [n for n in nodes if n != 'sim']
             if not stop.is_set():
                 procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
 
+            managed = recorder and str(settings['nmpc_node']['autostart']).lower() == 'false'
+            activation = Activation(recorder.node, '/nmpc_node') if managed else None
+
             def on_tick():
+                if activation:
+                    activation.step()
+                    if activation.failed:
+                        stop.set()
                 while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
             ready = (lambda: bool(recorder.tu)) if recorder else None
             code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
+            code = 1 if activation and activation.failed else code
         except BaseException:
             processes.stop_all(procs)
             raise

@@ -44,7 +44,7 @@ def add_parser(sub):
 def progress(after: float = 1.0, every: float = 0.5):
     """A solver listener that prints the iterations of a solve taking longer than ``after`` s (stderr),
     at most every ``every`` s."""
-    last = [0.0]
+    last = [-float('inf')]
 
     def listener(iteration, objective, violation, elapsed):
         if elapsed >= after and elapsed - last[0] >= every:

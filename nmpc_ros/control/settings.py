@@ -44,6 +44,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
     Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
     Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
+    Param('autostart', 'bool', True, 'configure and activate at start (false: wait for a lifecycle manager, '
+          'e.g. ros2 lifecycle set /nmpc_node configure, then activate)'),
     Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
           'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
 ]

@@ -63,7 +63,7 @@ class DDPSolver:
         if derivatives not in DERIVATIVES:
             raise ValueError(f'unknown derivatives {derivatives!r}; known: {", ".join(DERIVATIVES)}')
         if ocp.free_time:
-            raise ValueError(f'{method}: no free final time (give a horizon > 0 s); use a transcription for it')
+            raise ValueError(f'{method}: no free final time (ask for a fixed horizon); use a transcription for it')
         if ocp.path:
             raise ValueError(f'{method}: handles control bounds, state bounds and the goal, not path constraints; '
                              'use a transcription')

@@ -19,6 +19,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -34,9 +35,46 @@ from .markers import Markers
 from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
-class NMPCNode(ConfiguredNode):
+class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
+    """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
+    starts commanding, deactivate commands the safe value again. With ``autostart`` (the default) it
+    configures and activates itself, for users without a lifecycle manager."""
+
     def __init__(self):
-        super().__init__('nmpc_node', settings.SCHEMA)
+        ConfiguredNode.__init__(self, 'nmpc_node', settings.SCHEMA)
+        LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
+        self.loop, self.active = None, False
+        if self.p['autostart']:
+            self.configure()  # a refused start-up raises here: exit code 2
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # -- lifecycle ------------------------------------------------------------------------------------
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        if self.loop is None:
+            try:
+                self.configure()
+            except (ValueError, FileNotFoundError) as e:
+                self.get_logger().error(f'configure failed: {e}')
+                return TransitionCallbackReturn.FAILURE
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        self.get_logger().info('active: commanding')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        self.get_logger().info('inactive: the safe command until activated again')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self.get_logger().error('cleanup is not supported: restart nmpc_node to configure it anew')
+        return TransitionCallbackReturn.FAILURE
+
+    def configure(self):
+        """Build the controller (solver compiled or loaded from the cache) and its topics and timers."""
         p = self.p
         self.model = problems.model_of(p)
         self.loop = ControlLoop(self.model, p)
@@ -178,7 +216,7 @@ class NMPCNode(ConfiguredNode):
             self.control_step()
 
     def holding(self) -> bool:
-        return self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
+        return not self.active or self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
 
     def control_step(self):
         """One period of the loop on the latest state; publishes the command (and the horizon)."""
@@ -192,7 +230,8 @@ class NMPCNode(ConfiguredNode):
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'WAIT', None
-            cmd.message = f'holding: {self.io.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
+            cmd.message = (f'holding: {self.io.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
+                           if self.active else 'inactive (lifecycle): the safe command until activated')
         else:
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
             reasons = [q for q in (self.state_problem if x is None else None,
