@@ -18,14 +18,17 @@ export NMPC_ROS_CONFIG := $(abspath config)
 setup: system-deps $(VENV)/.prepared
 
 # Debian packages for MuJoCo's off-screen rendering (EGL with Mesa's software renderer; only `--video`
-# and its test need them): installed when missing if we are root, else named in a warning.
-SYSTEM_DEPS := libegl1 libgl1-mesa-dri
+# and its test need them) and ccache (a JIT solver rebuilt with other options, e.g. a live iteration limit,
+# links its cached objects in seconds instead of compiling): installed when missing if we are root, else
+# named in a warning.
+SYSTEM_DEPS := libegl1 libgl1-mesa-dri ccache
 system-deps:
-	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ls /usr/lib/*/dri/swrast_dri.so > /dev/null 2>&1; then \
+	@if ! ldconfig -p | grep -q 'libEGL.so.1' || ! ls /usr/lib/*/dri/swrast_dri.so > /dev/null 2>&1 || \
+	    ! command -v ccache > /dev/null; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    apt-get install -y -q $(SYSTEM_DEPS) > /dev/null 2>&1 || \
 	      (apt-get update -q > /dev/null && apt-get install -y -q $(SYSTEM_DEPS) > /dev/null); \
-	  else echo "warning: off-screen rendering needs: sudo apt-get install -y $(SYSTEM_DEPS)"; fi; fi
+	  else echo "warning: off-screen rendering and quick solver rebuilds need: sudo apt-get install -y $(SYSTEM_DEPS)"; fi; fi
 
 $(VENV)/.deps: requirements.txt constraints.txt
 	python3 -m venv $(VENV)

@@ -87,8 +87,19 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
     with open(path.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
         if not path.is_file():
-            _compile(name, solver, nlp, opts, path)
+            _compile(name, solver, nlp, with_object_cache(opts), path)
     return ca.Function.load(str(path))
+
+
+def with_object_cache(opts: dict) -> dict:
+    """``opts`` compiling through ccache when it is installed, with a source that does not change from
+    build to build (``jit_temp_suffix`` off): a solver that differs only in options the generated code
+    does not contain (an iteration limit, a tolerance) then links the cached object in seconds instead
+    of compiling for tens of seconds. (The cache key is taken before: it does not depend on ccache.)"""
+    if not shutil.which('ccache'):
+        return opts
+    compiler = opts.get('jit_options', {}).get('compiler', 'gcc')
+    return merge(opts, {'jit_temp_suffix': False, 'jit_options': {'compiler': f'ccache {compiler}'}})
 
 
 def _compile(name, solver, nlp, opts, path: Path):

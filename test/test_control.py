@@ -257,3 +257,21 @@ def test_the_soft_track_bound_holds_in_a_swing_up_beside_it():
         xs.append(x)
     xs = np.array(xs)
     assert xs[:, 0].max() < 2.01 and upright_error(xs[-1, 1]) < 0.05
+
+
+def test_an_iteration_limit_changes_while_running_without_a_compile():
+    """Issue 8.4: the JIT solver is rebuilt in the background with the new limit (its objects come from
+    ccache: seconds, no compile) and used from the next step once ready; other options are refused."""
+    import threading
+    loop = safe_loop()
+    x = np.array([0.0, 0.4, 0.0, 0.0])
+    assert loop.step(0.0, x, 0.0, 0.0).iterations > 3
+    ready, outcome = threading.Event(), []
+    loop.set_iteration_limit('fatrop.max_iter', 3, lambda error: (outcome.append(error), ready.set()))
+    assert ready.wait(300.0) and outcome == [None]
+    loop.nmpc.reset()
+    assert loop.step(0.02, x, 0.0, 0.02).iterations <= 4
+    with pytest.raises(ValueError, match='not an iteration limit'):
+        loop.set_iteration_limit('fatrop.tol', 1)
+    with pytest.raises(ValueError, match='>= 1'):
+        loop.set_iteration_limit('fatrop.max_iter', 0)

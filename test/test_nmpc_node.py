@@ -203,6 +203,9 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     assert not refused.successful and 'rate is read-only' in refused.reason and 'setpoint' in refused.reason
     wrong = set_parameter(ros, 'Q', [1.0])
     assert not wrong.successful and 'needs 4 values' in wrong.reason
+    assert set_parameter(ros, 'solver_options.fatrop.fatrop.max_iter', 30).successful
+    tol = set_parameter(ros, 'solver_options.fatrop.fatrop.tol', 1e-3)
+    assert not tol.successful and 'read-only' in tol.reason
     setpoint = JointState(name=['hinge', 'slider'], position=[np.pi, -0.4], velocity=[0.0, 0.0])
     ros.publisher(JointState, '/nmpc_node/setpoint').publish(setpoint)
     assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)

@@ -6,6 +6,7 @@ the time elapsed since it was computed (the control period need not equal dt). S
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
 with the previous primal and dual solution).
 """
+import threading
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -46,15 +47,32 @@ class NMPC:
                                  state_bound_penalty=params['state_bound_penalty'])
         tr = transcription.create(method, ocp, N, integrator=params['integrator'], steps=params['integrator_steps'],
                                   degree=params['radau_degree'])
-        solver = params['solver']
-        options = problems.solver_options(params)
-        self.rti = solver == 'rti'
-        if self.rti:
-            solver, options = 'sqpmethod', merge(RTI_OPTIONS, options)
-        self.solver = OCPSolver(tr, solver, options)
+        self.backend, self.options = params['solver'], problems.solver_options(params)
+        self.rti = self.backend == 'rti'
+        self.solver = OCPSolver(tr, *self._built_with(self.options))
         self.ocp = ocp
+        self.rebuilt = None           # a solver built in the background with new options (see set_options)
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
+
+    def _built_with(self, options):
+        """(backend, nlpsol options) for solver options of the configured ``solver``."""
+        return ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
+
+    def set_options(self, changes: dict, done=None):
+        """Rebuild the solver with ``changes`` merged into its options, in a background thread (the current
+        solver keeps running meanwhile); the next step after it is ready uses it, warm start included (same
+        transcription). A JIT solver is re-linked from the compiled objects (ccache): seconds, no compile.
+        done(error or None) is called when the new solver is ready or failed."""
+        options = merge(self.options, changes)
+
+        def build():
+            try:
+                self.rebuilt = (OCPSolver(self.solver.transcription, *self._built_with(options)), options)
+            except Exception as e:  # a refused option: the running solver stays
+                return done and done(e)
+            return done and done(None)
+        threading.Thread(target=build, name='nmpc_rebuild', daemon=True).start()
 
     def reset(self):
         """Forget the warm start (e.g. after a jump in the state or the reference)."""
@@ -82,6 +100,8 @@ class NMPC:
     def step(self, x, x_ref, u_ref, t: float = None) -> StepResult:
         """Solve from state x (nx,) measured at time t [s] for references x_ref (N+1, nx), u_ref (N+1, nu) at
         the horizon's knots (t None: one dt after the previous step)."""
+        if self.rebuilt is not None:
+            (self.solver, self.options), self.rebuilt = self.rebuilt, None
         reference = np.hstack([x_ref, u_ref])
         prev, T = self.previous, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t

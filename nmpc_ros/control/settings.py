@@ -7,6 +7,11 @@ from ..config import Param, ParameterError, non_negative, one_of, positive
 from ..solvers import SOLVERS
 from ..transcription import METHODS
 
+# The iteration limits of each solver (keys under solver_options.<solver>) that can change while it runs.
+ITERATION_LIMITS = {'fatrop': ('fatrop.max_iter',), 'ipopt': ('ipopt.max_iter',),
+                    'sqpmethod': ('max_iter', 'qpsol_options.max_iter'), 'rti': ('qpsol_options.max_iter',),
+                    'ilqr': ('iterations', 'first_iterations')}
+
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [

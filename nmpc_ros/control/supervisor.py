@@ -100,6 +100,27 @@ class ControlLoop:
             raise ValueError(f'a setpoint needs {self.model.nx} finite values ({", ".join(self.model.state_names)})')
         self.setpoint = Setpoint(x_ref, self.setpoint.u_ref)
 
+    def set_iteration_limit(self, key: str, value, done=None):
+        """Change the iteration limit ``key`` (settings.ITERATION_LIMITS of the configured solver) to
+        ``value`` (>= 1). iLQR's apply at the next step; an NLP solver is rebuilt in the background with
+        it (done(error or None) when ready) while the current one keeps running. Raises ValueError."""
+        solver = self.p['solver']
+        if key not in settings.ITERATION_LIMITS.get(solver, ()):
+            raise ValueError(f'solver_options.{solver}.{key} is not an iteration limit of {solver} that can change '
+                             f'live ({", ".join(settings.ITERATION_LIMITS.get(solver, ())) or "none"})')
+        if self.nmpc is None:
+            raise ValueError(f'{self.mode} mode runs no NMPC solver')
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f'an iteration limit must be an integer >= 1, got {value!r}')
+        if solver == 'ilqr':
+            setattr(self.nmpc, key, value)
+            return done and done(None)
+        *parents, leaf = key.split('.')
+        change = {leaf: value}
+        for name in reversed(parents):
+            change = {name: change}
+        self.nmpc.set_options(change, done)
+
     def set_weights(self, name: str, values):
         """Change the NMPC cost weight ``name`` (Q, R, Qf or fuel; diagonal, >= 0) from the next step on,
         without rebuilding the solver (the weights are NLP parameters). Raises ValueError."""

@@ -16,7 +16,8 @@ class ConfiguredNode(Node):
     Raises ParameterError naming every bad parameter (the runner turns it into exit code 2). At run time
     (``ros2 param set``) only the parameters in ``self.live`` may change: {name: apply(value)}, checked
     against the schema first, and ``apply`` may refuse with a ValueError; every other change is refused
-    with the reason, never accepted and ignored.
+    with the reason, never accepted and ignored. A live member of a group parameter (e.g.
+    solver_options.fatrop.fatrop.max_iter) is checked by its ``apply`` alone.
     """
 
     def __init__(self, name: str, schema):
@@ -39,14 +40,16 @@ class ConfiguredNode(Node):
                     f'parameters that can change live: {live}'))
             value = change.value
             value = list(value) if hasattr(value, 'tolist') or isinstance(value, tuple) else value
-            try:
-                checked.append((name, validate([self.schema[name]], {name: value})[name]))
+            try:  # a member of a group parameter (solver_options.*) is checked by its handler
+                checked.append((name, validate([self.schema[name]], {name: value})[name] if name in self.schema
+                                else value))
             except ValueError as e:
                 return SetParametersResult(successful=False, reason=str(e))
         try:
             for name, value in checked:
                 self.live[name](value)
-                self.p[name] = value
+                if name in self.schema:
+                    self.p[name] = value
         except ValueError as e:
             return SetParametersResult(successful=False, reason=f'{name}: {e}')
         return SetParametersResult(successful=True)

@@ -102,7 +102,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if self.loop.mode == 'setpoint':
             self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
         self.live = {'setpoint': self.loop.set_setpoint,
-                     **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')}}
+                     **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
+                     **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
+                        for key in settings.ITERATION_LIMITS.get(p['solver'], ())}}
         self.create_timer(1.0 / p['rate'], self.on_timer)
         self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
         self.create_timer(p['state_timeout'], self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -149,6 +151,17 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.pending_plan = plan
         else:
             self.follow(plan, self.state[0] if self.state else 0.0)
+
+    def set_iteration_limit(self, key: str, value):
+        started = time.monotonic()
+
+        def done(error):
+            if error is None:
+                self.get_logger().info(f'solver_options.{self.p["solver"]}.{key} = {value} in effect after '
+                                       f'{time.monotonic() - started:.1f} s')
+            else:
+                self.get_logger().error(f'solver_options.{self.p["solver"]}.{key} = {value} refused: {error}')
+        self.loop.set_iteration_limit(key, value, done)
 
     def on_setpoint(self, msg: JointState):
         try:
