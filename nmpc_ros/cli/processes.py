@@ -135,7 +135,9 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None,
         codes = stop_all(procs)
     for p in dead:
         print(f'[launch] {p.name} died with exit code {codes[p.name]}', file=sys.stderr)
-    unclean = {n: c for n, c in codes.items() if c != 0}
+    # A node still starting up (before its runner took over SIGINT) ends by the SIGINT it was sent: a stop as
+    # asked, not a fault.
+    unclean = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if unclean and not dead:
         print(f'[launch] unclean exit: {unclean}', file=sys.stderr)
     return 1 if dead or unclean or timed_out else 0
