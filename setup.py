@@ -49,6 +49,7 @@ setup(
         ('share/' + PACKAGE + '/config/models', glob('config/models/*.xml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
+    package_data={'nmpc_ros.codegen': ['c/*']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='nmpc_ros maintainers',

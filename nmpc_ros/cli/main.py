@@ -8,7 +8,7 @@ if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a di
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, plan, prepare, topics
+from . import codegen, echo, launch, plan, prepare, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -30,6 +30,7 @@ def parser() -> argparse.ArgumentParser:
     launch.add_parser(sub)
     plan.add_parser(sub)
     prepare.add_parser(sub)
+    codegen.add_parser(sub)
     return p
 
 

@@ -4,13 +4,14 @@ Each step solves min ∫ (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) dt 
 a terminal cost), starting at the measured state, warm-started by the previous solution moved forward by
 the time elapsed since it was computed (the control period need not equal dt). Schemes: a full solve
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
-with the previous primal and dual solution).
+with the previous primal and dual solution; 'codegen': the same step generated to C and loaded).
 """
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import problems, transcription
+from ..codegen import library
 from ..solvers import OCPSolver, merge
 
 # One SQP iteration per step; the QP solver is capped too (an uncapped qrqp took ~90 ms on a few steps).
@@ -48,10 +49,14 @@ class NMPC:
                                   degree=params['radau_degree'])
         solver = params['solver']
         options = problems.solver_options(params)
-        self.rti = solver == 'rti'
+        self.rti = solver in ('rti', 'codegen')
+        if solver == 'codegen':
+            options, cflags = library.split_options(options)
         if self.rti:
             solver, options = 'sqpmethod', merge(RTI_OPTIONS, options)
         self.solver = OCPSolver(tr, solver, options)
+        if params['solver'] == 'codegen':  # the same RTI step, generated to C and loaded (nmpc_ros/codegen)
+            self.solver.solver = library.load(self.solver.solver, tr, dt, options, cflags)
         self.ocp = ocp
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0

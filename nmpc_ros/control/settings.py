@@ -10,8 +10,8 @@ from ..transcription import METHODS
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti',)) + ' (rti: one SQP step per period)',
-          one_of(*SOLVERS, 'rti')),
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'codegen')) + ' (rti: one SQP step '
+          'per period; codegen: that step compiled from generated C, nmpc_ros/codegen)', one_of(*SOLVERS, 'rti', 'codegen')),
     Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
     Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
     Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),

@@ -1,0 +1,96 @@
+"""Benchmark (issue 15): the generated C NMPC step, alone and through the controller, beside the Python
+RTI, fatrop + JIT and do-mpc on the same closed loop (bench/nmpc_closed_loop.py's problem and plant).
+
+    python bench/codegen.py [--runs R]
+
+C alone: the example program (nmpc_ros/codegen/c/example.c) linked to the cached libnmpc.so, timing
+nmpc_solve with clock_gettime over a 100-step closed loop on its own model (the step's own warm start);
+median over R runs. Through the controller: ControlLoop.step as nmpc_node calls it with solver codegen
+(the call through ctypes is the 'solver' column). Target: <= 0.5 ms per step at N = 40.
+"""
+import argparse
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench.nmpc_closed_loop import JIT, Ours, git_state, load, node_params, peers, print_table, problem_of, \
+    run_once, summarize  # noqa: E402
+from bench.peers.closed_loop import Plant  # noqa: E402
+from bench.peers.common import versions  # noqa: E402
+from nmpc_ros import problems  # noqa: E402
+from nmpc_ros.codegen import sources  # noqa: E402
+from nmpc_ros.control import settings  # noqa: E402
+from nmpc_ros.control.nmpc import NMPC  # noqa: E402
+
+TARGET_MS = 0.5
+
+
+def c_alone(runs: int) -> list:
+    """Median nmpc_solve time [ms] of each run of the example program on the cached library."""
+    p = settings.configured('cartpole', solver='codegen')
+    model = problems.model_of(p)
+    lib = NMPC(model, p, p['horizon_steps'], p['dt']).solver.solver.library
+    v = settings.resolve(model, p)
+    with tempfile.TemporaryDirectory() as d:
+        for f in lib.parent.glob('*.h'):
+            shutil.copyfile(f, Path(d) / f.name)
+        shutil.copyfile(sources.FIXED / 'example.c', Path(d) / 'example.c')
+        sources.write_target(d, v['setpoint'], v['setpoint_control'])
+        subprocess.run(['gcc', '-O2', '-std=c99', '-D_POSIX_C_SOURCE=199309L', 'example.c', '-o', 'example',
+                        f'-L{lib.parent}', '-lnmpc', '-lm', f'-Wl,-rpath,{lib.parent}'], cwd=d, check=True)
+        out = []
+        for _ in range(runs):
+            text = subprocess.run([str(Path(d) / 'example'), '100'], capture_output=True, text=True).stdout
+            out.append(float(re.search(r'median ([0-9.]+) ms', text).group(1)))
+            print(f'  example: {text.strip().splitlines()[-1]}')
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--runs', type=int, default=3, help='closed loops per controller (>= 3 for medians)')
+    args = ap.parse_args()
+    start = time.perf_counter()
+    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   '
+          f'({versions(("casadi", "do-mpc"))}; core {git_state()})')
+    print(f'load average at start: {load()}')
+    p0 = node_params('fatrop')
+    p = problem_of(p0, problems.model_of(p0))
+    print('C step alone (example program, 100 steps per run):')
+    alone = c_alone(args.runs)
+    controllers = [Ours('codegen'), Ours('rti'), Ours('fatrop', JIT, '+jit')] + \
+        [c for c in peers(p, 'interval') if c.name == 'do-mpc']
+    plant = Plant(p)
+    runs = [run_once(controllers, p, plant, r) for r in range(args.runs)]
+    reference = [run['ours codegen'] for run in runs]
+    rows = [summarize(c.name, [run[c.name] for run in runs], reference, p.u_max) for c in controllers]
+    print()
+    print_table(rows)
+    print('(dθ here: against ours codegen; wall: the whole ControlLoop.step, solver: the nlpsol call, for '
+          'codegen the ctypes call)')
+    median = float(np.median(alone))
+    by_name = {r['name']: r for r in rows}
+    print(f'\nC step alone: median of {args.runs} run medians {median:.3f} ms (runs: '
+          f'{", ".join(f"{a:.3f}" for a in alone)}); target <= {TARGET_MS} ms: '
+          f'{"met" if median <= TARGET_MS else "NOT met"}')
+    ours = by_name['ours codegen']
+    for name in ('ours rti', 'ours fatrop+jit', 'do-mpc'):
+        if name in by_name:
+            r = by_name[name]
+            print(f'  {name:16} / ours codegen: wall {r["wall"][0] / ours["wall"][0]:5.1f}x, solver '
+                  f'{r["solver"][0] / ours["solver"][0]:5.1f}x, C alone {r["solver"][0] / median:5.1f}x')
+    print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,66 @@
+/* example.c: the NMPC step closed around the robot's own model (NMPC_PLANT_SUBSTEPS RK4 steps per
+ * interval) from the state given on the command line (default: rest at zero) to the generated setpoint.
+ * Prints one line per step with `-v`, then the final state and the per-step time of nmpc_solve.
+ * usage: ./example [-v] [steps] [x_1 ... x_nx] */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "example_target.h"
+#include "nmpc.h"
+#include "nmpc_solver.h"
+
+#define MAX_STEPS 100000
+
+static double elapsed[MAX_STEPS];
+
+static int by_value(const void *a, const void *b) {
+    double d = *(const double *)a - *(const double *)b;
+    return (d > 0) - (d < 0);
+}
+
+int main(int argc, char **argv) {
+    int verbose = argc > 1 && strcmp(argv[1], "-v") == 0;
+    int steps = argc > 1 + verbose ? atoi(argv[1 + verbose]) : 100;
+    if (steps < 1 || steps > MAX_STEPS) { fprintf(stderr, "steps: 1 to %d\n", MAX_STEPS); return 2; }
+    double x[NMPC_NX] = {0}, u[NMPC_NU], x_ref[(NMPC_N + 1) * NMPC_NX], u_ref[(NMPC_N + 1) * NMPC_NU];
+    for (int i = 0; i < NMPC_NX && 2 + verbose + i < argc; ++i) x[i] = atof(argv[2 + verbose + i]);
+    for (int k = 0; k <= NMPC_N; ++k) {
+        memcpy(x_ref + k * NMPC_NX, nmpc_setpoint, sizeof(double) * NMPC_NX);
+        memcpy(u_ref + k * NMPC_NU, nmpc_setpoint_control, sizeof(double) * NMPC_NU);
+    }
+    nmpc_init();
+    nmpc_set_reference(x_ref, u_ref);
+    const casadi_real *arg[NMPC_PLANT_SZ_ARG] = {x, u};
+    double next[NMPC_NX];
+    casadi_real *res[NMPC_PLANT_SZ_RES] = {next};
+    static casadi_int iw[NMPC_PLANT_SZ_IW + 1];
+    static casadi_real work[NMPC_PLANT_SZ_W + 1];
+    int failures = 0;
+    for (int k = 0; k < steps; ++k) {
+        struct timespec t0, t1;
+        nmpc_set_state(x);
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        int status = nmpc_solve();
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        elapsed[k] = (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
+        if (status != NMPC_OK) { ++failures; memcpy(u, nmpc_setpoint_control, sizeof u); }
+        else nmpc_get_control(u);
+        if (verbose) {
+            printf("t %.3f status %d u", k * NMPC_DT, status);
+            for (int i = 0; i < NMPC_NU; ++i) printf(" %.6f", u[i]);
+            printf(" x");
+            for (int i = 0; i < NMPC_NX; ++i) printf(" %.6f", x[i]);
+            printf("\n");
+        }
+        if (NMPC_PLANT(arg, res, iw, work, 0)) { fprintf(stderr, "plant evaluation failed\n"); return 1; }
+        memcpy(x, next, sizeof x);
+    }
+    printf("final state");
+    for (int i = 0; i < NMPC_NX; ++i) printf(" %.6f", x[i]);
+    qsort(elapsed, steps, sizeof elapsed[0], by_value);
+    printf("\nsteps %d failures %d solve time median %.4f ms max %.4f ms\n", steps, failures,
+           1e3 * elapsed[steps / 2], 1e3 * elapsed[steps - 1]);
+    return failures ? 1 : 0;
+}
