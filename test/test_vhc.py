@@ -1,0 +1,67 @@
+"""Virtual holonomic constraints on the cart-pole (nmpc_ros/vhc): the reduced dynamics against the
+Lagrangian's unactuated equation, the integral of motion along the orbit, and the transverse LQR on the
+MuJoCo cart-pole (nominal and a 20 % heavier pole). ~15 s."""
+import numpy as np
+import pytest
+
+from nmpc_ros import config, problems
+from nmpc_ros.control import settings
+from nmpc_ros.vhc.portrait import plot, run
+from nmpc_ros.vhc.reduced import Constraint, integral_of_motion, oscillation
+from nmpc_ros.vhc.transverse import TransverseLQR
+from sim_node.sim import Simulator
+
+MODEL = problems.model_of(settings.configured('cartpole'))
+AMPLITUDE = 0.3
+
+
+@pytest.fixture(scope='module')
+def setup():
+    con = Constraint(MODEL, [0.0, 1.0])
+    orbit = oscillation(con, AMPLITUDE)
+    return con, orbit, TransverseLQR(con, orbit, AMPLITUDE)
+
+
+def test_reduced_dynamics_are_the_lagrangian_unactuated_equation():
+    # point-mass pole: cos θ ẍ + l θ̈ + g sin θ = 0, so (α, β, γ) ∝ (Φ' cos θ + l, Φ'' cos θ, g sin θ)
+    coefficients = [0.1, 1.2, -0.4, 0.3]
+    con, l, g = Constraint(MODEL, coefficients), MODEL.params['length'], MODEL.params['g']
+    for th in np.random.default_rng(3).uniform(np.pi - 1, np.pi + 1, 20):
+        _, d1, d2 = (float(v) for v in con.phi(th))
+        expected = np.array([d1 * np.cos(th) + l, d2 * np.cos(th), g * np.sin(th)])
+        got = np.array([float(v) for v in con.abg(th)])
+        scale = got[0] / expected[0]
+        assert np.allclose(got, scale * expected, rtol=1e-10, atol=1e-12)
+
+
+def test_the_integral_of_motion_is_zero_along_the_orbit(setup):
+    con, orbit, _ = setup
+    I = [integral_of_motion(con, th, w, orbit.theta0, 0.0, points=4001) for th, w in
+         zip(orbit.theta[::20], orbit.dtheta[::20])]
+    off = integral_of_motion(con, orbit.theta[5], 1.1 * orbit.dtheta[5], orbit.theta0, 0.0)
+    print(f'\nmax |I| on the orbit {np.max(np.abs(I)):.1e} (θ̇_max² {np.max(orbit.dtheta ** 2):.2f}); period '
+          f'{orbit.period:.4f} s (linearized: {2 * np.pi * np.sqrt((1.0 - MODEL.params["length"]) / 9.81):.4f} s)')
+    assert np.max(np.abs(I)) < 1e-6 and abs(off) > 1e-3
+    assert np.allclose(orbit.theta.max() - np.pi, AMPLITUDE, atol=1e-3)
+
+
+def test_a_constraint_singular_within_the_amplitude_is_refused():
+    with pytest.raises(ValueError, match='singular'):
+        oscillation(Constraint(MODEL, [0.0, 1.0]), 1.2)  # α = cos θ + l vanishes at |θ - π| = 60°
+
+
+@pytest.mark.parametrize('pole_mass_scale, tolerance', [(1.0, 0.02), (1.2, 0.06)])
+def test_the_transverse_lqr_converges_to_the_orbit_in_mujoco(setup, pole_mass_scale, tolerance, tmp_path):
+    con, orbit, lqr = setup
+    sim = Simulator(config.config_dir() / 'models' / 'cartpole.xml', initial_qpos=[0.05, np.pi + 0.2],
+                    command_timeout=1.0, body_mass_scale={'pole': pole_mass_scale})
+    t, x, z = run(sim, lqr, 8.0, MODEL.u_min[0], MODEL.u_max[0])
+    first, last = t < 1.0, t >= 6.0
+    envelope = {k: (np.abs(z[first, i]).max(), np.abs(z[last, i]).max()) for i, k in enumerate(('I', 'y', 'dy'))}
+    amplitude = 0.5 * (x[last, 1].max() - x[last, 1].min())
+    print(f'\npole x{pole_mass_scale}: max |I| {envelope["I"][0]:.3f} -> {envelope["I"][1]:.3f}, max |y| '
+          f'{envelope["y"][0]:.4f} -> {envelope["y"][1]:.4f} m (first s -> last 2 s); amplitude {amplitude:.4f} rad')
+    assert envelope['I'][1] < 0.2 * envelope['I'][0] and envelope['y'][1] < 0.05 * envelope['y'][0]
+    assert abs(amplitude - AMPLITUDE) < tolerance * AMPLITUDE
+    plot(tmp_path / 'portrait.png', con, orbit, (x[:, 1], x[:, 3]))
+    assert (tmp_path / 'portrait.png').stat().st_size > 10000
