@@ -16,6 +16,7 @@ import yaml
 from .. import config, launch_args, problems, tracking
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
+from ..control.vhc import VHCMode
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
 
@@ -132,6 +133,8 @@ def run(args) -> int:
     check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, args.params, settings) if recording else None
+    if what and what['nmpc']['mode'] == 'vhc':  # the orbit is local: the simulator starts near it (unless --set)
+        settings.setdefault('sim_node', {}).setdefault('initial_qpos', str(VHCMode(what['model'], what['nmpc']).start()))
     if args.video and what and what['model'].order == 1:
         raise config.ParameterError(f'--video: renders joint positions; {args.robot} is a mobile base (not supported)')
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
@@ -180,7 +183,7 @@ def summary_setup(robot: str, params_files, settings: dict) -> dict:
     nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings), ROS_OWN)
     model = problems.model_of(nmpc)
     checked = controller.resolve(model, nmpc)
-    goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
+    goal = checked['setpoint'] if nmpc['mode'] in ('setpoint', 'vhc') else \
         (nmpc['plan_goal'] or node_settings(robot, 'planner_node', params_files, settings)['goal'])
     sec = config.validate(SUMMARY_SCHEMA, node_settings(robot, LAUNCH_SECTION, params_files, settings))
     if sec['watch'] not in model.state_names:

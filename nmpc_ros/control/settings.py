@@ -7,7 +7,7 @@ from ..config import Param, ParameterError, non_negative, one_of, positive
 from ..solvers import SOLVERS
 from ..transcription import METHODS
 
-MODES = ('setpoint', 'track', 'tvlqr', 'open_loop')
+MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'vhc')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'codegen')) + ' (rti: one SQP step '
@@ -30,6 +30,10 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('wrap_angles', 'strs', [], 'state components (names) that are angles: a full turn is the same state'),
     Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal); needed in tvlqr mode'),
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
+    Param('vhc_coefficients', 'floats', [0.0, 1.0], 'vhc mode: x = Σ c_k (θ - π)^k [m], the constraint (nmpc_ros/vhc)'),
+    Param('vhc_amplitude', 'float', 0.3, 'vhc mode: amplitude of the pole\'s oscillation about upright [rad]', positive),
+    Param('vhc_Q', 'floats', [1.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
+    Param('vhc_R', 'float', 1.0, 'vhc mode: transverse LQR weight on ÿ', positive),
     Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '
           'plan (at start-up and on ~/replan)'),
     Param('plan_samples', 'int', 201, 'points of the asked plan, resampled through the method\'s interpolation '

@@ -2,7 +2,8 @@
 latest state into a command that is always finite and within the actuator limits.
 
 Modes: setpoint (NMPC to a fixed state), track (NMPC along a plan), tvlqr (TVLQR along a plan),
-open_loop (replay the plan's controls; a baseline that shows why feedback is needed).
+open_loop (replay the plan's controls; a baseline that shows why feedback is needed), vhc (an orbit on a
+virtual holonomic constraint, control/vhc.py).
 Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR. Before
 the first state or plan has had ``startup_grace`` s to arrive, the safe command is a normal start-up:
 level WAIT, not ERROR (a state that goes stale later is always an ERROR).
@@ -21,6 +22,7 @@ from .lqr import equilibrium_control
 from .nmpc import NMPC
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
+from .vhc import VHCMode
 
 
 @dataclass
@@ -70,6 +72,7 @@ class ControlLoop:
         if self.mode in ('setpoint', 'track'):
             self.nmpc = NMPC(model, params, params['horizon_steps'], params['dt'], params['method'])
         self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
+        self.vhc = VHCMode(model, params) if self.mode == 'vhc' else None
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
@@ -143,6 +146,8 @@ class ControlLoop:
             return self._safe(f'{self.mode}: waiting for a plan', 'WAIT' if starting else 'ERROR')
         if self.mode == 'tvlqr':
             return self._clamped(Command(self.tvlqr.command(t - self.plan_start, x), 'OK', 'tvlqr'))
+        if self.mode == 'vhc':
+            return self._clamped(Command(self.vhc.command(x, self.u_lb, self.u_ub), 'OK', 'vhc orbit'))
         if self.mode == 'open_loop':
             return self._clamped(Command(self.plan.at(t - self.plan_start)[1][0], 'OK', 'open loop replay'))
         return self._nmpc(t, x)

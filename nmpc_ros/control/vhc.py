@@ -1,0 +1,35 @@
+"""vhc mode: an oscillation of the pole about upright on the virtual holonomic constraint
+x = Φ(θ) = Σ vhc_coefficients[k] (θ - π)^k, orbitally stabilized by the transverse LQR (nmpc_ros/vhc)."""
+import numpy as np
+
+from ..config import ParameterError
+from ..vhc.reduced import Constraint, oscillation
+from ..vhc.transverse import TransverseLQR
+
+CENTER = np.pi  # upright
+
+
+class VHCMode:
+    """The controller of ``model`` (the cart-pole: states [x, θ, ẋ, θ̇], one input) for the parameters
+    vhc_coefficients, vhc_amplitude [rad], vhc_Q (3: I, y, ẏ), vhc_R. Raises ParameterError."""
+
+    def __init__(self, model, p: dict):
+        try:
+            self.con = Constraint(model, p['vhc_coefficients'], CENTER)
+            self.orbit = oscillation(self.con, p['vhc_amplitude'])
+            self.lqr = TransverseLQR(self.con, self.orbit, p['vhc_amplitude'], p['vhc_Q'], p['vhc_R'])
+        except ValueError as e:
+            raise ParameterError(f'vhc: {e}') from e
+
+    def command(self, x, u_lb, u_ub) -> np.ndarray:
+        """u (1,) for the state x (4,); the pole angle taken within π of upright (a full turn is the
+        same state)."""
+        x = np.array(x, float)
+        x[1] = CENTER + (x[1] - CENTER + np.pi) % (2 * np.pi) - np.pi
+        return np.array([self.lqr.control(x, float(u_lb[0]), float(u_ub[0]))])
+
+    def start(self) -> list:
+        """[x, θ] where the simulator starts: at rest upright on the constraint, off the orbit (I = -θ̇*²
+        at θ = π). Upright rest is an equilibrium the simulation holds until the controller starts; the
+        transverse LQR then pumps the pole out to the orbit."""
+        return [float(self.con.phi(CENTER)[0]), CENTER]
