@@ -65,3 +65,30 @@ def test_the_transverse_lqr_converges_to_the_orbit_in_mujoco(setup, pole_mass_sc
     assert abs(amplitude - AMPLITUDE) < tolerance * AMPLITUDE
     plot(tmp_path / 'portrait.png', con, orbit, (x[:, 1], x[:, 3]))
     assert (tmp_path / 'portrait.png').stat().st_size > 10000
+
+
+def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
+    """`nmpc-ros launch --mode vhc`: sim_node starts upright on the constraint, nmpc_node (vhc) pumps the
+    pole out to the orbit over DDS; the last 3 s oscillate with the configured amplitude on x ≈ Φ(θ), every
+    command finite and within |u| <= 20 N. ~30 s."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from rosproc import Process, cli
+    with ros.record(JointState, '/joint_states') as states, \
+            ros.record(Float64MultiArray, '/effort_controller/commands') as commands:
+        launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'vhc', '--duration', 10, '--out', tmp_path,
+                             '--set', 'nmpc_node.min_subscribers=3'))
+        ros.spin_until(lambda: launch.proc.poll() is not None, 180.0)
+    assert launch.wait(5.0) == 0, launch.output
+    assert '[ERROR]' not in launch.output, launch.output
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in states])
+    q = np.array([dict(zip(m.name, m.position)) for _, m in states])
+    x, theta = np.array([s['slider'] for s in q]), np.array([s['hinge'] for s in q])
+    last = t >= t[-1] - 3.0
+    amplitude = 0.5 * (theta[last].max() - theta[last].min())
+    error = np.abs(x[last] - (theta[last] - np.pi))  # the default constraint x = θ - π
+    u = np.array([m.data for _, m in commands])
+    print(f'\nvhc over DDS: amplitude {amplitude:.4f} rad (configured {AMPLITUDE}), max |x - Φ(θ)| '
+          f'{error.max():.4f} m over the last 3 s; max |u| {np.abs(u).max():.2f} N')
+    assert abs(amplitude - AMPLITUDE) < 0.06 * AMPLITUDE and error.max() < 0.03
+    assert len(u) > 300 and np.all(np.isfinite(u)) and np.abs(u).max() <= 20.0
