@@ -52,6 +52,8 @@ nmpc_node:
       ipopt:
         ipopt:
           max_iter: 100
+      codegen:             # the RTI step generated to C (nmpc_ros/codegen), compiled once and cached
+        cflags: [-O2]
     wrap_angles: [hinge]
     state_timeout: 0.2
     tvlqr_Q: [10.0, 10.0, 1.0, 1.0]

@@ -6,6 +6,7 @@ import pytest
 
 from nmpc_ros import config, problems
 from nmpc_ros.control import settings
+from nmpc_ros.control.supervisor import ControlLoop
 from nmpc_ros.vhc.portrait import plot, run
 from nmpc_ros.vhc.reduced import Constraint, integral_of_motion, oscillation
 from nmpc_ros.vhc.transverse import TransverseLQR
@@ -48,6 +49,15 @@ def test_the_integral_of_motion_is_zero_along_the_orbit(setup):
 def test_a_constraint_singular_within_the_amplitude_is_refused():
     with pytest.raises(ValueError, match='singular'):
         oscillation(Constraint(MODEL, [0.0, 1.0]), 1.2)  # α = cos θ + l vanishes at |θ - π| = 60°
+
+
+@pytest.mark.parametrize('robot, bad', [('cartpole', {'vhc_amplitude': 1.2}), ('cartpole', {'vhc_Q': [1.0, 2.0]}),
+                                        ('cartpole', {'vhc_coefficients': []}),
+                                        ('pendulum', {'setpoint': [3.14, 0.0]})])
+def test_vhc_parameters_that_cannot_work_are_refused(robot, bad):
+    p = settings.configured(robot, mode='vhc', **bad)
+    with pytest.raises(config.ParameterError, match='vhc'):
+        ControlLoop(problems.model_of(p), p)
 
 
 @pytest.mark.parametrize('pole_mass_scale, tolerance', [(1.0, 0.02), (1.2, 0.06)])

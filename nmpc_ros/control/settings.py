@@ -32,8 +32,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
     Param('vhc_coefficients', 'floats', [0.0, 1.0], 'vhc mode: x = Σ c_k (θ - π)^k [m], the constraint (nmpc_ros/vhc)'),
     Param('vhc_amplitude', 'float', 0.3, 'vhc mode: amplitude of the pole\'s oscillation about upright [rad]', positive),
-    Param('vhc_Q', 'floats', [1.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
-    Param('vhc_R', 'float', 1.0, 'vhc mode: transverse LQR weight on ÿ', positive),
+    Param('vhc_Q', 'floats', [10.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
+    Param('vhc_R', 'float', 0.1, 'vhc mode: transverse LQR weight on ÿ', positive),
     Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '
           'plan (at start-up and on ~/replan)'),
     Param('plan_samples', 'int', 201, 'points of the asked plan, resampled through the method\'s interpolation '

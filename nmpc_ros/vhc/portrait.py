@@ -22,8 +22,7 @@ def plot(path, con: Constraint, orbit, trajectory=None, title=''):
     for a in np.linspace(0.25, 1.5, 6) * amp:
         grid = np.linspace(con.center + a, con.center - a, 800)
         Y = _rk4_in_theta(con, grid, 0.0)
-        ok = Y >= 0
-        w = np.sqrt(np.where(ok, Y, np.nan))
+        w = np.sqrt(np.where(Y >= -1e-6 * Y.max(), np.clip(Y, 0, None), np.nan))  # NaN beyond a turning point
         ax.plot(grid - con.center, w, color='0.7', lw=0.8)
         ax.plot(grid - con.center, -w, color='0.7', lw=0.8)
     ax.plot(orbit.theta - con.center, orbit.dtheta, color='C3', lw=2.2, label=f'orbit, amplitude {amp:.2f} rad')

@@ -18,8 +18,11 @@ from .reduced import Constraint, Orbit, _rk4_in_theta
 class TransverseLQR:
     """The controller u(x) for ``orbit`` of ``con``; Q (3,), R (scalar) weigh (I, y, ẏ) and v."""
 
-    def __init__(self, con: Constraint, orbit: Orbit, amplitude: float, Q=(1.0, 10.0, 1.0), R: float = 1.0,
+    def __init__(self, con: Constraint, orbit: Orbit, amplitude: float, Q=(10.0, 10.0, 1.0), R: float = 0.1,
                  periods: int = 30, tol: float = 1e-8):
+        Q = np.asarray(Q, float)
+        if Q.shape != (3,) or np.any(Q < 0) or not R > 0:
+            raise ValueError(f'the transverse LQR needs Q: 3 weights >= 0 (I, y, ẏ) and R > 0; got {Q.tolist()}, {R}')
         self.con, self.orbit, self.R = con, orbit, float(R)
         # Y*(θ) on a grid through the orbit and a margin beyond its turning points
         margin = 0.5
