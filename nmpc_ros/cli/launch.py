@@ -164,6 +164,8 @@ def run(args) -> int:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
             ready = (lambda: bool(recorder.tu)) if recorder else None
+            if recorder and what['nmpc']['mode'] == 'vhc':  # its start (upright) is unstable: restart there
+                ready = _then(ready, recorder.reset_sim)     # when the controller's first command arrives
             code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
         except BaseException:
             processes.stop_all(procs)
@@ -174,6 +176,17 @@ def run(args) -> int:
     if recorder:
         report(args, recorder, what)
     return code
+
+
+def _then(ready, action):
+    """``ready`` that calls ``action`` once, the first time it holds."""
+    done = []
+
+    def check():
+        if not done and ready():
+            done.append(action())
+        return bool(done)
+    return check
 
 
 def summary_setup(robot: str, params_files, settings: dict) -> dict:

@@ -9,6 +9,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..nodes import robot_io
@@ -36,6 +37,7 @@ class Recorder:
                                       QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
         self.push_pub = self.node.create_publisher(WrenchStamped, '/sim_node/push', 10)
+        self.reset_client = self.node.create_client(Trigger, '/sim_node/reset')
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -72,6 +74,10 @@ class Recorder:
         msg = WrenchStamped()
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(f) for f in force)
         self.push_pub.publish(msg)
+
+    def reset_sim(self):
+        """Ask the simulator to restart from its initial state (its ~/reset), without waiting."""
+        self.reset_client.call_async(Trigger.Request())
 
     @staticmethod
     def wait_for(condition, timeout: float, give_up) -> bool:

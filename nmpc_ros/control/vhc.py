@@ -30,6 +30,6 @@ class VHCMode:
 
     def start(self) -> list:
         """[x, θ] where the simulator starts: at rest upright on the constraint, off the orbit (I = -θ̇*²
-        at θ = π). Upright rest is an equilibrium the simulation holds until the controller starts; the
-        transverse LQR then pumps the pole out to the orbit."""
+        at θ = π), an unstable equilibrium (`nmpc-ros launch` restarts the simulator there when the first
+        command arrives); the transverse LQR pumps the pole out to the orbit."""
         return [float(self.con.phi(CENTER)[0]), CENTER]

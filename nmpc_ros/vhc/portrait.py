@@ -11,7 +11,7 @@ import argparse
 import numpy as np
 
 from ..plotting import plt
-from .reduced import Constraint, _rk4_in_theta
+from .reduced import Constraint, theta_rate_squared
 
 
 def plot(path, con: Constraint, orbit, trajectory=None, title=''):
@@ -21,7 +21,7 @@ def plot(path, con: Constraint, orbit, trajectory=None, title=''):
     amp = orbit.theta0 - con.center
     for a in np.linspace(0.25, 1.5, 6) * amp:
         grid = np.linspace(con.center + a, con.center - a, 800)
-        Y = _rk4_in_theta(con, grid, 0.0)
+        Y = theta_rate_squared(con, grid, 0.0)
         w = np.sqrt(np.where(Y >= -1e-6 * Y.max(), np.clip(Y, 0, None), np.nan))  # NaN beyond a turning point
         ax.plot(grid - con.center, w, color='0.7', lw=0.8)
         ax.plot(grid - con.center, -w, color='0.7', lw=0.8)

@@ -59,7 +59,7 @@ class Constraint:
         return -2.0 * (be * Y + ga) / al
 
 
-def _rk4_in_theta(con: Constraint, theta, Y0):
+def theta_rate_squared(con: Constraint, theta, Y0):
     """Y = θ̇² at the grid ``theta`` (M,) from Y(theta[0]) = Y0, RK4 in θ on that grid."""
     Y = np.empty(len(theta))
     Y[0] = Y0
@@ -77,7 +77,7 @@ def _rk4_in_theta(con: Constraint, theta, Y0):
 def integral_of_motion(con: Constraint, theta, dtheta, theta0, dtheta0, points: int = 2001) -> float:
     """I(θ, θ̇; θ₀, θ̇₀): θ̇² minus the θ̇² the reduced dynamics reaches at θ from (θ₀, θ̇₀) (zero on that
     solution), by RK4 in θ on ``points`` nodes."""
-    Y = _rk4_in_theta(con, np.linspace(theta0, theta, points), dtheta0 ** 2)
+    Y = theta_rate_squared(con, np.linspace(theta0, theta, points), dtheta0 ** 2)
     return float(dtheta ** 2 - Y[-1])
 
 
@@ -105,7 +105,7 @@ def oscillation(con: Constraint, amplitude: float, samples: int = 400) -> Orbit:
     al = np.array([float(con.abg(t)[0]) for t in grid])
     if np.any(np.sign(al) != np.sign(al[0])) or np.any(np.abs(al) < 1e-9):
         raise ValueError(f'α(θ) vanishes within ±{amplitude} rad of θ_c: the constraint is singular there')
-    Y = _rk4_in_theta(con, grid, 0.0)
+    Y = theta_rate_squared(con, grid, 0.0)
     if np.any(Y[1:-1] <= 0) or abs(Y[-1]) > 1e-6 * max(Y.max(), 1e-12):
         raise ValueError(f'from rest at θ_c + {amplitude} the reduced motion does not swing symmetrically '
                          f'to θ_c - {amplitude} (θ̇² at the far end {Y[-1]:.2e}): no oscillation about θ_c')

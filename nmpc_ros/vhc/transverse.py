@@ -12,7 +12,7 @@ orbit point nearest to the state.
 import casadi as ca
 import numpy as np
 
-from .reduced import Constraint, Orbit, _rk4_in_theta
+from .reduced import Constraint, Orbit, theta_rate_squared
 
 
 class TransverseLQR:
@@ -29,7 +29,7 @@ class TransverseLQR:
         up = np.linspace(orbit.theta0, orbit.theta0 + margin, 400)
         down = np.linspace(orbit.theta0, con.center - amplitude - margin, 4000)
         self.grid = np.concatenate([down[::-1], up[1:]])
-        self.Ystar = np.concatenate([_rk4_in_theta(con, down, 0.0)[::-1], _rk4_in_theta(con, up, 0.0)[1:]])
+        self.Ystar = np.concatenate([theta_rate_squared(con, down, 0.0)[::-1], theta_rate_squared(con, up, 0.0)[1:]])
         th, dth, y, dy, v = (ca.SX.sym(n) for n in ('th', 'dth', 'y', 'dy', 'v'))
         dd = con.theta_dd(th, dth, y, dy, v)
         jac = ca.Function('transverse_jacobian', [th, dth], [ca.substitute(ca.jacobian(dd, ca.vertcat(y, dy, v)),
