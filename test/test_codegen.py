@@ -17,7 +17,8 @@ from nmpc_ros.control import settings
 from nmpc_ros.control.nmpc import NMPC
 from nmpc_ros.control.supervisor import ControlLoop
 
-STANDARD_HEADERS = {'math.h', 'stdarg.h', 'stdio.h', 'stdlib.h', 'string.h', 'time.h', 'stddef.h', 'stdint.h', 'float.h'}
+STANDARD_HEADERS = {'math.h', 'stdarg.h', 'stdio.h', 'stdlib.h', 'string.h', 'time.h', 'stddef.h', 'stdint.h',
+                    'float.h'}
 P = settings.configured('cartpole', solver='rti')
 MODEL = problems.model_of(P)
 N, DT = P['horizon_steps'], P['dt']

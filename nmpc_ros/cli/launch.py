@@ -133,8 +133,9 @@ def run(args) -> int:
     check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, args.params, settings) if recording else None
-    if what and what['nmpc']['mode'] == 'vhc':  # the orbit is local: the simulator starts near it (unless --set)
-        settings.setdefault('sim_node', {}).setdefault('initial_qpos', str(VHCMode(what['model'], what['nmpc']).start()))
+    if what and what['nmpc']['mode'] == 'vhc':  # the orbit is local: start upright on the constraint (unless --set)
+        start = VHCMode(what['model'], what['nmpc']).start()
+        settings.setdefault('sim_node', {}).setdefault('initial_qpos', str(start))
     if args.video and what and what['model'].order == 1:
         raise config.ParameterError(f'--video: renders joint positions; {args.robot} is a mobile base (not supported)')
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time

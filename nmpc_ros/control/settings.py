@@ -10,8 +10,9 @@ from ..transcription import METHODS
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'vhc')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'codegen')) + ' (rti: one SQP step '
-          'per period; codegen: that step compiled from generated C, nmpc_ros/codegen)', one_of(*SOLVERS, 'rti', 'codegen')),
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'codegen')) + ' (rti: one SQP '
+          'step per period; codegen: that step compiled from generated C, nmpc_ros/codegen)',
+          one_of(*SOLVERS, 'rti', 'codegen')),
     Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
     Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
     Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
@@ -30,8 +31,10 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('wrap_angles', 'strs', [], 'state components (names) that are angles: a full turn is the same state'),
     Param('tvlqr_Q', 'floats', [], 'TVLQR state weight (diagonal); needed in tvlqr mode'),
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
-    Param('vhc_coefficients', 'floats', [0.0, 1.0], 'vhc mode: x = Σ c_k (θ - π)^k [m], the constraint (nmpc_ros/vhc)'),
-    Param('vhc_amplitude', 'float', 0.3, 'vhc mode: amplitude of the pole\'s oscillation about upright [rad]', positive),
+    Param('vhc_coefficients', 'floats', [0.0, 1.0], 'vhc mode: the constraint x = Σ c_k (θ - π)^k [m] '
+          '(nmpc_ros/vhc)'),
+    Param('vhc_amplitude', 'float', 0.3, 'vhc mode: amplitude of the pole\'s oscillation about upright [rad]',
+          positive),
     Param('vhc_Q', 'floats', [10.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
     Param('vhc_R', 'float', 0.1, 'vhc mode: transverse LQR weight on ÿ', positive),
     Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '

@@ -32,7 +32,8 @@ class Constraint:
         def accel(q, dq, u):  # q̈ (2,) of the model
             return model.f(ca.vertcat(q, dq), u)[2:]
         q, dq = ca.vertcat(phi + y, th), ca.vertcat(d1 * dth + dy, dth)
-        a, b = accel(q, dq, 0), accel(q, ca.DM.zeros(2), 1) - accel(q, ca.DM.zeros(2), 0)  # b(q): control-affine mechanics
+        rest = ca.DM.zeros(2)
+        a, b = accel(q, dq, 0), accel(q, rest, 1) - accel(q, rest, 0)  # b(q): control-affine mechanics
         n = ca.vertcat(b[1], -b[0])          # n ⟂ b: the unactuated combination
         # on the constraint (y = ẏ = 0): n·a = c₂θ̇² + c₀
         na = ca.substitute(ca.dot(n, a), ca.vertcat(y, dy), ca.DM.zeros(2))
