@@ -16,6 +16,7 @@ import yaml
 from .. import config, launch_args, problems, tracking
 from ..closed_loop import plot_run, summarize
 from ..control import settings as controller
+from ..control.vhc import VHCMode
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
 from .lifecycle import Activation
@@ -136,6 +137,9 @@ def run(args) -> int:
     check(args, settings, nodes)
     recording = 'nmpc' in nodes and 'sim' in nodes
     what = summary_setup(args.robot, args.params, settings) if recording else None
+    if what and what['nmpc']['mode'] == 'vhc':  # the orbit is local: start upright on the constraint (unless --set)
+        start = VHCMode(what['model'], what['nmpc']).start()
+        settings.setdefault('sim_node', {}).setdefault('initial_qpos', str(start))
     if args.video and what and what['model'].order == 1:
         raise config.ParameterError(f'--video: renders joint positions; {args.robot} is a mobile base (not supported)')
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
@@ -172,7 +176,9 @@ def run(args) -> int:
                 while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
-            ready = (lambda: bool(recorder.tu)) if recorder else None
+            ready = (lambda: bool(recorder.tu) and (activation is None or activation.done)) if recorder else None
+            if recorder and what['nmpc']['mode'] == 'vhc':  # its start (upright) is unstable: restart there
+                ready = _then(ready, recorder.reset_sim)     # when the controller's first command arrives
             code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
             code = 1 if activation and activation.failed else code
         except BaseException:
@@ -186,6 +192,17 @@ def run(args) -> int:
     return code
 
 
+def _then(ready, action):
+    """``ready`` that calls ``action`` once, the first time it holds."""
+    done = []
+
+    def check():
+        if not done and ready():
+            done.append(action())
+        return bool(done)
+    return check
+
+
 def summary_setup(robot: str, params_files, settings: dict) -> dict:
     """What the summary of this run needs, checked now: the controller's parameters (with the --params
     files and --set values), its model, the goal (setpoint, or the plan's goal), the watched state and
@@ -193,7 +210,7 @@ def summary_setup(robot: str, params_files, settings: dict) -> dict:
     nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings), ROS_OWN)
     model = problems.model_of(nmpc)
     checked = controller.resolve(model, nmpc)
-    goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
+    goal = checked['setpoint'] if nmpc['mode'] in ('setpoint', 'vhc') else \
         (nmpc['plan_goal'] or node_settings(robot, 'planner_node', params_files, settings)['goal'])
     sec = config.validate(SUMMARY_SCHEMA, node_settings(robot, LAUNCH_SECTION, params_files, settings))
     if sec['watch'] not in model.state_names:

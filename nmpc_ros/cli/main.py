@@ -8,7 +8,7 @@ if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a di
 
 from rclpy.executors import ExternalShutdownException
 
-from . import echo, launch, lqr_tree, plan, prepare, roa, topics
+from . import codegen, echo, launch, lqr_tree, plan, prepare, roa, topics
 
 
 def parser() -> argparse.ArgumentParser:
@@ -32,6 +32,7 @@ def parser() -> argparse.ArgumentParser:
     prepare.add_parser(sub)
     roa.add_parser(sub)
     lqr_tree.add_parser(sub)
+    codegen.add_parser(sub)
     return p
 
 

@@ -4,7 +4,7 @@ Each step solves min ∫ (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) dt 
 a terminal cost), starting at the measured state, warm-started by the previous solution moved forward by
 the time elapsed since it was computed (the control period need not equal dt). Schemes: a full solve
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
-with the previous primal and dual solution).
+with the previous primal and dual solution; 'codegen': the same step generated to C and loaded).
 """
 import threading
 from dataclasses import dataclass, replace
@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import problems, transcription
+from ..codegen import library
 from ..solvers import OCPSolver, merge
 
 # One SQP iteration per step; the QP solver is capped too (an uncapped qrqp took ~90 ms on a few steps).
@@ -48,16 +49,24 @@ class NMPC:
         tr = transcription.create(method, ocp, N, integrator=params['integrator'], steps=params['integrator_steps'],
                                   degree=params['radau_degree'])
         self.backend, self.options = params['solver'], problems.solver_options(params)
-        self.rti = self.backend == 'rti'
-        self.solver = OCPSolver(tr, *self._built_with(self.options))
+        self.rti = self.backend in ('rti', 'codegen')
+        self.cflags = None
+        if self.backend == 'codegen':
+            self.options, self.cflags = library.split_options(self.options)
+        self.solver = self._build(tr, self.options)
         self.ocp = ocp
         self.rebuilt = None           # a solver built in the background with new options (see set_options)
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
 
-    def _built_with(self, options):
-        """(backend, nlpsol options) for solver options of the configured ``solver``."""
-        return ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
+    def _build(self, tr, options) -> OCPSolver:
+        """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
+        step generated to C and loaded (nmpc_ros/codegen)."""
+        backend, nlpsol_options = ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
+        solver = OCPSolver(tr, backend, nlpsol_options)
+        if self.backend == 'codegen':
+            solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)
+        return solver
 
     def set_options(self, changes: dict, done=None):
         """Rebuild the solver with ``changes`` merged into its options, in a background thread (the current
@@ -68,7 +77,7 @@ class NMPC:
 
         def build():
             try:
-                self.rebuilt = (OCPSolver(self.solver.transcription, *self._built_with(options)), options)
+                self.rebuilt = (self._build(self.solver.transcription, options), options)
             except Exception as e:  # a refused option: the running solver stays
                 return done and done(e)
             return done and done(None)

@@ -12,11 +12,12 @@ ITERATION_LIMITS = {'fatrop': ('fatrop.max_iter',), 'ipopt': ('ipopt.max_iter',)
                     'sqpmethod': ('max_iter', 'qpsol_options.max_iter'), 'rti': ('qpsol_options.max_iter',),
                     'ilqr': ('iterations', 'first_iterations')}
 
-MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree')
+MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree', 'vhc')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'ilqr')) + ' (rti: one SQP step per '
-          'period; ilqr: control/ilqr_mpc.py)', one_of(*SOLVERS, 'rti', 'ilqr')),
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'ilqr', 'codegen')) + ' (rti: one '
+          'SQP step per period; ilqr: control/ilqr_mpc.py; codegen: the rti step compiled from generated C, '
+          'nmpc_ros/codegen)', one_of(*SOLVERS, 'rti', 'ilqr', 'codegen')),
     Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
     Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
     Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
@@ -37,6 +38,12 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('tvlqr_R', 'floats', [], 'TVLQR control weight (diagonal); needed in tvlqr mode'),
     Param('tree_file', 'str', '', 'lqr_tree mode: the LQR-tree file (nmpc-ros lqr-tree --out); NMPC to the setpoint '
           'outside its funnels'),
+    Param('vhc_coefficients', 'floats', [0.0, 1.0], 'vhc mode: the constraint x = Σ c_k (θ - π)^k [m] '
+          '(nmpc_ros/vhc)'),
+    Param('vhc_amplitude', 'float', 0.3, 'vhc mode: amplitude of the pole\'s oscillation about upright [rad]',
+          positive),
+    Param('vhc_Q', 'floats', [10.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
+    Param('vhc_R', 'float', 0.1, 'vhc mode: transverse LQR weight on ÿ', positive),
     Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '
           'plan (at start-up and on ~/replan)'),
     Param('plan_samples', 'int', 201, 'points of the asked plan, resampled through the method\'s interpolation '

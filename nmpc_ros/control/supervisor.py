@@ -3,7 +3,8 @@ latest state into a command that is always finite and within the actuator limits
 
 Modes: setpoint (NMPC to a fixed state), track (NMPC along a plan), tvlqr (TVLQR along a plan),
 open_loop (replay the plan's controls; a baseline that shows why feedback is needed), lqr_tree (a saved
-LQR-tree, control/lqr_tree.py; NMPC to the setpoint, WARN, outside all its funnels).
+LQR-tree, control/lqr_tree.py; NMPC to the setpoint, WARN, outside all its funnels), vhc (an orbit on a
+virtual holonomic constraint, control/vhc.py).
 Rules: no fresh state -> safe command, ERROR. No plan yet (plan modes) -> safe command, ERROR. Before
 the first state or plan has had ``startup_grace`` s to arrive, the safe command is a normal start-up:
 level WAIT, not ERROR (a state that goes stale later is always an ERROR).
@@ -24,6 +25,7 @@ from .nmpc import NMPC
 from .lqr_tree import follower
 from .reference import AngleTracker, PlanReference, Setpoint
 from .tvlqr import TVLQR
+from .vhc import VHCMode
 
 
 @dataclass
@@ -75,6 +77,7 @@ class ControlLoop:
             controller = ILQRMPC if params['solver'] == 'ilqr' else NMPC
             self.nmpc = controller(model, params, params['horizon_steps'], params['dt'], params['method'])
         self.u_lb, self.u_ub, self.safe = self.v['u_lb'], self.v['u_ub'], self.v['safe_command']
+        self.vhc = VHCMode(model, params) if self.mode == 'vhc' else None
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
@@ -177,6 +180,8 @@ class ControlLoop:
             c.level = 'ERROR' if c.level == 'ERROR' else 'WARN'
             c.message = f'outside every funnel of the LQR-tree: NMPC fallback, {c.message}'
             return c
+        if self.mode == 'vhc':
+            return self._clamped(Command(self.vhc.command(x, self.u_lb, self.u_ub), 'OK', 'vhc orbit'))
         if self.mode == 'open_loop':
             return self._clamped(Command(self.plan.at(t - self.plan_start)[1][0], 'OK', 'open loop replay'))
         return self._nmpc(t, x)
