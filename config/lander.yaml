@@ -28,3 +28,26 @@ planner_node:
     state_upper: [.inf, .inf, 1.0, .inf, .inf, .inf]
     fuel: [1.0, 0.0]
     R: [0.0, 0.1]
+
+# TVLQR along the minimum-fuel landing planned with a free final time (plan_horizon 0), or NMPC tracking
+# (track: N = 25 steps of 0.1 s); after touchdown the pad's hover thrust is held (the ground has no contact).
+nmpc_node:
+  ros__parameters:
+    mode: tvlqr
+    rate: 50.0
+    horizon_steps: 25
+    dt: 0.1
+    setpoint: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    Q: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
+    R: [1.0, 1.0]
+    Qf: [20.0, 20.0, 20.0, 2.0, 2.0, 2.0]
+    solver: ipopt
+    solver_options:
+      ipopt:
+        ipopt:
+          max_iter: 50
+    wrap_angles: [theta]
+    state_timeout: 0.2
+    tvlqr_Q: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
+    tvlqr_R: [1.0, 1.0]
+    plan_horizon: 0.0

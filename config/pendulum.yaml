@@ -22,3 +22,26 @@ planner_node:
     start: [0.0, 0.0]
     goal: [3.141592653589793, 0.0]
     R: [1.0]
+
+# NMPC swing-up and balance (multiple shooting, RK4): N = 50 steps of 0.06 s (3 s, long enough to see that
+# pumping pays), Q on the error to upright; track and tvlqr follow the planner's 4 s swing-up instead.
+nmpc_node:
+  ros__parameters:
+    mode: setpoint
+    rate: 50.0
+    horizon_steps: 50
+    dt: 0.06
+    setpoint: [3.141592653589793, 0.0]
+    Q: [10.0, 0.1]
+    R: [0.1]
+    Qf: [100.0, 1.0]
+    solver: ipopt
+    solver_options:
+      ipopt:
+        ipopt:
+          max_iter: 50
+    wrap_angles: [hinge]
+    state_timeout: 0.2
+    tvlqr_Q: [10.0, 1.0]
+    tvlqr_R: [0.1]
+    plan_horizon: 4.0

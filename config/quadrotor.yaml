@@ -24,3 +24,27 @@ planner_node:
     goal: [1.0, 1.0, 6.283185307179586, 0.0, 0.0, 0.0]
     state_lower: [-.inf, 0.2, -.inf, -.inf, -.inf, -.inf]
     R: [1.0, 1.0]
+
+# NMPC along the planner's flip (track), or TVLQR (tvlqr): N = 25 steps of 0.04 s, Q on the error to the
+# plan, R on the deviation from the plan's thrusts; after the plan, the goal's hover is held.
+nmpc_node:
+  ros__parameters:
+    mode: track
+    rate: 50.0
+    horizon_steps: 25
+    dt: 0.04
+    setpoint: [1.0, 1.0, 6.283185307179586, 0.0, 0.0, 0.0]
+    state_lower: [-.inf, 0.2, -.inf, -.inf, -.inf, -.inf]
+    Q: [50.0, 50.0, 10.0, 1.0, 1.0, 0.1]
+    R: [0.1, 0.1]
+    Qf: [100.0, 100.0, 20.0, 2.0, 2.0, 0.2]
+    solver: ipopt
+    solver_options:
+      ipopt:
+        ipopt:
+          max_iter: 50
+    wrap_angles: [theta]
+    state_timeout: 0.2
+    tvlqr_Q: [50.0, 50.0, 10.0, 5.0, 5.0, 1.0]
+    tvlqr_R: [1.0, 1.0]      # lower gains than R = 0.1, which chatter at 50 Hz (pitch inertia 2.5e-3 kg m^2)
+    plan_horizon: 2.0
