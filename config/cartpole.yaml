@@ -58,8 +58,10 @@ nmpc_node:
     tvlqr_R: [0.1]
     plan_horizon: 2.0
 
-# Read by `nmpc-ros launch` only: the summary times when |hinge - goal| < tolerance for good.
+# Read by `nmpc-ros launch` only: settled when |hinge - goal| < 0.05 for good; success if within 5 s and held 3 s.
 nmpc_ros_launch:
   ros__parameters:
-    watch: hinge
-    tolerance: 0.05
+    watch: [hinge]
+    tolerance: [0.05]
+    settle_within: 5.0
+    hold: 3.0

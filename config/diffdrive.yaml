@@ -51,5 +51,5 @@ nmpc_node:
 # ends where it starts) and, for this robot, adds the tracking errors and draws the x-y path.
 nmpc_ros_launch:
   ros__parameters:
-    watch: x
-    tolerance: 0.05
+    watch: [x]
+    tolerance: [0.05]

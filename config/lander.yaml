@@ -51,3 +51,15 @@ nmpc_node:
     tvlqr_Q: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
     tvlqr_R: [1.0, 1.0]
     plan_horizon: 0.0
+
+# Read by `nmpc-ros launch` only: judged at touchdown (the body's centre within 0.1 m of the pad's height):
+# landed if within 0.2 m of the pad, within 0.1 rad of upright and slower than 0.3 m/s vertically.
+# Fuel: ∫ main thrust dt of the closed loop until touchdown against the plan's optimum.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: [x, theta, z_dot]
+    tolerance: [0.2, 0.1, 0.3]
+    touchdown: z
+    touchdown_height: 0.1
+    fuel: [1.0, 0.0]
+    track_states: [x, z]

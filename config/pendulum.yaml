@@ -45,3 +45,11 @@ nmpc_node:
     tvlqr_Q: [10.0, 1.0]
     tvlqr_R: [0.1]
     plan_horizon: 4.0
+
+# Read by `nmpc-ros launch` only: settled when upright and still; success if within 6 s and held 3 s.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: [hinge, hinge_dot]
+    tolerance: [0.05, 0.1]
+    settle_within: 6.0
+    hold: 3.0

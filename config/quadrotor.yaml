@@ -48,3 +48,14 @@ nmpc_node:
     tvlqr_Q: [50.0, 50.0, 10.0, 5.0, 5.0, 1.0]
     tvlqr_R: [1.0, 1.0]      # lower gains than R = 0.1, which chatter at 50 Hz (pitch inertia 2.5e-3 kg m^2)
     plan_horizon: 2.0
+
+# Read by `nmpc-ros launch` only: settled in hover at the goal (position within 5 cm, upright within 0.1 rad);
+# success if within 5 s and held 2 s. Also reported: the lowest z and the position error along the flip.
+nmpc_ros_launch:
+  ros__parameters:
+    watch: [x, z, theta]
+    tolerance: [0.05, 0.05, 0.1]
+    settle_within: 5.0
+    hold: 2.0
+    track_states: [x, z]
+    report_min: [z]

@@ -15,24 +15,66 @@ def settle_time(t, error, tol: float):
     return float(t[outside[-1] + 1])
 
 
-def summarize(t, x, tu, u, goal, watch: int, tol: float, angles=()) -> dict:
+def summarize(t, x, tu, u, goal, watch, tol, angles=()) -> dict:
     """t (M,) [s], x (M, nx) recorded states; tu (K,), u (K, nu) recorded commands; goal (nx,); ``watch``:
-    index of the state whose settling is timed, from the first command on (angles: indices wrapped to
-    within π of the goal). Control starts at the first non-zero command (zeros are the safe command)."""
+    indices of the states whose settling is timed, each within its ``tol`` (same length) of the goal, from
+    the first command on (angles: indices wrapped to within π of the goal). Control starts at the first
+    non-zero command (zeros are the safe command)."""
+    watch, tol = list(watch), np.asarray(tol, float)
     xw = np.array([wrap_near(xi, goal, list(angles)) for xi in x])
-    err = xw[:, watch] - goal[watch]
+    err = np.abs(xw[:, watch] - goal[watch]) / tol    # < 1: within tolerance
     active = np.flatnonzero(np.any(np.asarray(u).reshape(len(tu), -1) != 0, axis=1)) if len(tu) else []
     start = float(tu[active[0]]) if len(active) else float(t[0])
     after = t >= start
-    settled = settle_time(t[after], err[after], tol) if after.any() else None
+    settled = settle_time(t[after], err[after].max(axis=1), 1.0) if after.any() else None
     return {'samples': int(len(t)), 'duration_s': float(t[-1] - t[0]) if len(t) else 0.0,
             'control_start_s': start, 'settle_time_s': None if settled is None else settled - start,
             'held_s': None if settled is None else float(t[-1] - settled),
-            'final_error': float(abs(err[-1])), 'final_state': xw[-1].tolist(), 'goal': np.asarray(goal).tolist(),
+            'final_error': (np.abs(xw[-1, watch] - goal[watch])).tolist(), 'final_state': xw[-1].tolist(),
+            'goal': np.asarray(goal).tolist(),
             'final_state_error': np.abs(xw[-1] - goal).tolist(),
             'final_state_error_norm': float(np.linalg.norm(xw[-1] - goal)),
             'max_abs_u': np.max(np.abs(u), axis=0).tolist() if len(u) else [],
             'any_nan_command': bool(len(u) and not np.all(np.isfinite(u)))}
+
+
+def touchdown(t, x, goal, state: int, height: float, watch, tol, start: float, angles=()):
+    """The first time from ``start`` [s] on at which state ``state`` (a height) is at most ``height`` above
+    its goal: {time_s (after start), state, error (|x - goal| of the ``watch`` indices), landed (each
+    within its ``tol``)}, or None if it never comes down."""
+    down = np.flatnonzero((t >= start) & (x[:, state] <= goal[state] + height))
+    if down.size == 0:
+        return None
+    xk = wrap_near(x[down[0]], goal, list(angles))
+    err = np.abs(xk[list(watch)] - np.asarray(goal)[list(watch)])
+    return {'time_s': float(t[down[0]] - start), 'state': xk.tolist(), 'error': err.tolist(),
+            'landed': bool(np.all(err < np.asarray(tol, float)))}
+
+
+def control_integral(tu, u, weights, start: float, end: float) -> float:
+    """∫ weights·u dt [e.g. N s] of the zero-order-held commands u (K, nu) issued at times tu (K,) [s],
+    over [start, end] (fuel, when ``weights`` picks the thrust)."""
+    tu, u = np.asarray(tu, float), np.asarray(u, float)
+    if len(tu) == 0:
+        return 0.0
+    edges = np.clip(np.append(tu, max(end, tu[-1])), start, end)
+    return float(np.sum((u @ np.asarray(weights, float)) * np.diff(edges)))
+
+
+def plan_error(t, x, plan, start: float, states, angles=()) -> dict:
+    """The Euclidean error of the ``states`` (indices) against ``plan`` (t_p (P,), x_p (P, nx), u_p) followed
+    from time ``start`` [s], over the plan's duration: RMS and max; angles wrapped to (-π, π]."""
+    tp, xp = np.asarray(plan[0], float), np.asarray(plan[1], float)
+    inside = (t >= start) & (t <= start + tp[-1])
+    if not np.any(inside):
+        return None
+    ref = np.stack([np.interp(t[inside] - start, tp, xp[:, i]) for i in range(xp.shape[1])], axis=1)
+    d = x[inside] - ref
+    for a in angles:
+        d[:, a] = (d[:, a] + np.pi) % (2 * np.pi) - np.pi
+    e = np.linalg.norm(d[:, list(states)], axis=1)
+    return {'rms': float(np.sqrt(np.mean(e ** 2))), 'max': float(e.max()),
+            'tracked_s': float(t[inside][-1] - t[inside][0]), 'plan_duration_s': float(tp[-1])}
 
 
 def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None, angles=()):

@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 
 from .. import config, launch_args, problems, tracking
-from ..closed_loop import plot_run, summarize
+from ..closed_loop import control_integral, plan_error, plot_run, summarize, touchdown
 from ..control import settings as controller
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
@@ -22,11 +22,22 @@ from . import bag, processes
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
 PREPARE_S = 600.0   # longest wait for the controller's first command (a first JIT compile takes ~30 s)
-LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: which state the summary times, and how closely
+LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: what "settled" (or "landed") means for the robot
 SUMMARY_SCHEMA = [
     config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
-    config.Param('watch', 'str', None, 'state whose settling the summary times'),
-    config.Param('tolerance', 'float', None, 'settled when |watched state - goal| < tolerance', config.positive),
+    config.Param('watch', 'strs', None, 'states whose settling the summary times (names)'),
+    config.Param('tolerance', 'floats', None, 'settled when every |watched state - goal| < its tolerance, one per '
+                 'watched state'),
+    config.Param('settle_within', 'float', 0.0, 'success: settled within this many s of the first command '
+                 '(0 = any time)', config.non_negative),
+    config.Param('hold', 'float', 0.0, 'success: and held settled for at least this many s', config.non_negative),
+    config.Param('touchdown', 'str', '', 'a height state: the run is judged when it first comes within '
+                 'touchdown_height of its goal (success: every watched state within tolerance then); "" = settling'),
+    config.Param('touchdown_height', 'float', 0.0, 'see touchdown [m]', config.non_negative),
+    config.Param('track_states', 'strs', [], 'plan modes: the states whose error to the plan is reported (RMS, max)'),
+    config.Param('report_min', 'strs', [], 'states whose smallest value over the run is reported'),
+    config.Param('fuel', 'floats', [], 'one weight per control: the summary reports ∫ fuel·u dt of the closed '
+                 'loop (until touchdown) and of the plan'),
 ]
 
 
@@ -175,18 +186,60 @@ def run(args) -> int:
 
 def summary_setup(robot: str, params_files, settings: dict) -> dict:
     """What the summary of this run needs, checked now: the controller's parameters (with the --params
-    files and --set values), its model, the goal (setpoint, or the plan's goal), the watched state and
-    tolerance."""
+    files and --set values), its model, the goal (setpoint, or the plan's goal), and the robot's
+    nmpc_ros_launch section with state names turned into indices."""
     nmpc = config.validate(controller.SCHEMA, node_settings(robot, 'nmpc_node', params_files, settings), ROS_OWN)
     model = problems.model_of(nmpc)
     checked = controller.resolve(model, nmpc)
     goal = checked['setpoint'] if nmpc['mode'] == 'setpoint' else \
         (nmpc['plan_goal'] or node_settings(robot, 'planner_node', params_files, settings)['goal'])
     sec = config.validate(SUMMARY_SCHEMA, node_settings(robot, LAUNCH_SECTION, params_files, settings))
-    if sec['watch'] not in model.state_names:
-        raise config.ParameterError(f'{LAUNCH_SECTION}.watch: no state named {sec["watch"]!r}')
+
+    def index(key, names):
+        unknown = [n for n in names if n not in model.state_names]
+        if unknown:
+            raise config.ParameterError(f'{LAUNCH_SECTION}.{key}: no state named {unknown[0]!r} '
+                                        f'(states: {", ".join(model.state_names)})')
+        return [model.state_names.index(n) for n in names]
+
+    if len(sec['tolerance']) != len(sec['watch']) or min(sec['tolerance'], default=0) <= 0:
+        raise config.ParameterError(f'{LAUNCH_SECTION}.tolerance: needs one value > 0 per watched state '
+                                    f'({len(sec["watch"])})')
+    if sec['fuel'] and len(sec['fuel']) != model.nu:
+        raise config.ParameterError(f'{LAUNCH_SECTION}.fuel: needs {model.nu} values, one per control')
     return {'nmpc': nmpc, 'model': model, 'goal': np.asarray(goal, float), 'section': sec,
-            'watch': model.state_names.index(sec['watch']), 'angles': checked['angles']}
+            'watch': index('watch', sec['watch']), 'track': index('track_states', sec['track_states']),
+            'minimum': index('report_min', sec['report_min']),
+            'touchdown': index('touchdown', [sec['touchdown']])[0] if sec['touchdown'] else None,
+            'angles': checked['angles']}
+
+
+def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
+    """Adds the robot's own figures to summary ``s`` (touchdown, minima, error to the plan, fuel) and its
+    verdict ``success`` by the config's criterion, within the actuator limits and without NaN."""
+    sec, model, goal = what['section'], what['model'], what['goal']
+    end = t[-1]
+    if what['touchdown'] is not None:
+        s['touchdown'] = touchdown(t, x, goal, what['touchdown'], sec['touchdown_height'], what['watch'],
+                                   sec['tolerance'], s['control_start_s'], what['angles'])
+        ok = bool(s['touchdown'] and s['touchdown']['landed'])
+        if s['touchdown']:
+            end = s['control_start_s'] + s['touchdown']['time_s']
+    else:
+        settled, held = s['settle_time_s'], s['held_s']
+        ok = settled is not None and (not sec['settle_within'] or settled <= sec['settle_within']) \
+            and held >= sec['hold']
+    if what['minimum']:
+        s['minimum'] = {model.state_names[i]: float(x[:, i].min()) for i in what['minimum']}
+    if what['track'] and plan is not None and plan_start is not None:
+        s['plan_error'] = plan_error(t, x, plan, plan_start, what['track'], what['angles'])
+    if sec['fuel']:
+        s['fuel'] = {'closed_loop': control_integral(tu, u, sec['fuel'], s['control_start_s'], end)}
+        if plan is not None:
+            s['fuel']['plan'] = control_integral(plan[0], plan[2], sec['fuel'], plan[0][0], plan[0][-1])
+    lo, hi = model.u_min - 1e-9, model.u_max + 1e-9
+    s['within_limits'] = bool(len(u) and np.all((u >= lo) & (u <= hi)))
+    s['success'] = bool(ok and s['within_limits'] and not s['any_nan_command'])
 
 
 def report(args, recorder, what):
@@ -209,7 +262,9 @@ def report(args, recorder, what):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot = out / f'{args.robot}_{s["mode"]}.png'
-    follows = path_following(recorder, model)
+    plan_start = followed_plan(recorder)
+    judge(s, what, t, x, tu, u, recorder.plan, plan_start)
+    follows = plan_start if model.order == 1 and plan_start is not None else None
     if follows:   # a mobile base along a planned path: x-y plot, tracking errors
         s['tracking'] = tracking.errors(t, x, recorder.plan, follows)
         tracking.plot_path(plot, t, x, tu, u, recorder.plan, follows, model.control_names,
@@ -219,7 +274,7 @@ def report(args, recorder, what):
                  f'{args.robot} closed loop, {s["mode"]} mode',
                  None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'], what['angles'])
     s['plot'] = str(plot)
-    print(format_summary(s, what['section'], model, goal[what['watch']]))
+    print(format_summary(s, what['section'], model))
     if follows:
         print(tracking.format_errors(s['tracking']))
     if args.summary:
@@ -230,26 +285,44 @@ def report(args, recorder, what):
         print(f'  video: {args.video}')
 
 
-def path_following(recorder, model):
-    """The time [s] from which a mobile base followed the recorded plan (the controller reports it), or None."""
+def followed_plan(recorder):
+    """The time [s] from which the controller followed the recorded plan (it reports it), or None."""
     starts = [float(r[2]['plan_start']) for r in recorder.reports if 'plan_start' in r[2]]
-    return starts[-1] if model.name == 'unicycle' and recorder.plan is not None and starts else None
+    return starts[-1] if recorder.plan is not None and starts else None
 
 
-def format_summary(s, sec, model, target) -> str:
-    settle = 'never' if s['settle_time_s'] is None else \
-        f'{s["settle_time_s"]:.2f} s after the first command (held {s["held_s"]:.2f} s)'
+def format_summary(s, sec, model) -> str:
+    watched = ', '.join(f'|{n} - goal| < {tol:g}' for n, tol in zip(sec['watch'], sec['tolerance']))
     st = s['solve_time_ms']
     solve = 'n/a' if st['median'] is None else f'median {st["median"]:.2f} ms, p95 {st["p95"]:.2f} ms, ' \
                                                f'max {st["max"]:.2f} ms over {st["steps"]} steps'
     limits = ', '.join(f'{a:.3g}' for a in np.maximum(np.abs(model.u_min), np.abs(model.u_max)))
-    return '\n'.join([
-        f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time',
-        f'  settled (|{sec["watch"]} - {target:.4g}| < {sec["tolerance"]}): {settle}',
-        f'  final error: |{sec["watch"]} - goal| {s["final_error"]:.4g}; whole state |x - goal| '
+    if sec['touchdown']:
+        td = s['touchdown']
+        verdict = (f'  touchdown ({sec["touchdown"]} within {sec["touchdown_height"]:g} of the goal): never' if td is None
+                   else f'  touchdown {td["time_s"]:.2f} s after the first command, {"landed" if td["landed"] else "NOT landed"} '
+                        f'({watched}): errors {np.round(td["error"], 4).tolist()}, state {np.round(td["state"], 4).tolist()}')
+    else:
+        verdict = f'  settled ({watched}): ' + ('never' if s['settle_time_s'] is None else
+                                              f'{s["settle_time_s"]:.2f} s after the first command (held {s["held_s"]:.2f} s)')
+    lines = [
+        f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time: '
+        f'{"success" if s["success"] else "FAILED"}', verdict,
+        f'  final error: {dict(zip(sec["watch"], np.round(s["final_error"], 4).tolist()))}; whole state |x - goal| '
         f'{s["final_state_error_norm"]:.4g} (per state {np.round(s["final_state_error"], 4).tolist()})',
         f'  final state {np.round(s["final_state"], 4).tolist()}, goal {np.round(s["goal"], 4).tolist()}',
-        f'  max |u|: {np.round(s["max_abs_u"], 3).tolist()} (limits {limits})',
-        f'  solve time: {solve}',
-        f'  achieved rate: {s["rate_hz"] or 0:.1f} Hz, deadline misses: {s["deadline_misses"]}',
-        f'  plot: {s["plot"]}'])
+        f'  max |u|: {np.round(s["max_abs_u"], 3).tolist()} (limits {limits})']
+    if 'minimum' in s:
+        lines.append('  minimum over the run: ' + ', '.join(f'{k} {v:.4g}' for k, v in s['minimum'].items()))
+    if s.get('plan_error'):
+        e = s['plan_error']
+        lines.append(f'  error to the plan ({", ".join(sec["track_states"])}) over {e["tracked_s"]:.2f} s of its '
+                     f'{e["plan_duration_s"]:.2f} s: RMS {e["rms"]:.4g}, max {e["max"]:.4g}')
+    if 'fuel' in s:
+        f = s['fuel']
+        lines.append(f'  fuel (∫ fuel·u dt): closed loop {f["closed_loop"]:.4g}' +
+                     (f', plan {f["plan"]:.4g} ({100 * (f["closed_loop"] / f["plan"] - 1):+.1f} %)' if f.get('plan') else ''))
+    lines += [f'  solve time: {solve}',
+              f'  achieved rate: {s["rate_hz"] or 0:.1f} Hz, deadline misses: {s["deadline_misses"]}',
+              f'  plot: {s["plot"]}']
+    return '\n'.join(lines)
