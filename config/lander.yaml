@@ -10,6 +10,7 @@ sim_node:
     real_time_factor: 1.0
     publish_rate: 100.0
     command_timeout: 0.5
+    hold_until_command: true   # held at the start until the controller commands (it would fall meanwhile)
     initial_qpos: [-5.0, 10.0, 0.0]
     initial_qvel: [1.0, -0.5, 0.0]
 
@@ -28,6 +29,7 @@ planner_node:
     state_upper: [.inf, .inf, 1.0, .inf, .inf, .inf]
     fuel: [1.0, 0.0]
     R: [0.0, 0.1]
+    control_upper: [2.7, 0.45]   # 90 % of the engines: the closed loop keeps a margin to correct with
 
 # TVLQR along the minimum-fuel landing planned with a free final time (plan_horizon 0), or NMPC tracking
 # (track: N = 25 steps of 0.1 s); after touchdown the pad's hover thrust is held (the ground has no contact).
@@ -48,11 +50,11 @@ nmpc_node:
           max_iter: 50
     wrap_angles: [theta]
     state_timeout: 0.2
-    tvlqr_Q: [10.0, 10.0, 10.0, 1.0, 1.0, 1.0]
-    tvlqr_R: [1.0, 1.0]
+    tvlqr_Q: [10.0, 300.0, 100.0, 1.0, 50.0, 10.0]   # height, sink rate and attitude first: a soft upright touchdown
+    tvlqr_R: [0.1, 0.1]
     plan_horizon: 0.0
 
-# Read by `nmpc-ros launch` only: judged at touchdown (the body's centre within 0.1 m of the pad's height):
+# Read by `nmpc-ros launch` only: judged at touchdown (the body's centre within 1 cm of the pad's height):
 # landed if within 0.2 m of the pad, within 0.1 rad of upright and slower than 0.3 m/s vertically.
 # Fuel: ∫ main thrust dt of the closed loop until touchdown against the plan's optimum.
 nmpc_ros_launch:
@@ -60,6 +62,6 @@ nmpc_ros_launch:
     watch: [x, theta, z_dot]
     tolerance: [0.2, 0.1, 0.3]
     touchdown: z
-    touchdown_height: 0.1
+    touchdown_height: 0.01
     fuel: [1.0, 0.0]
     track_states: [x, z]

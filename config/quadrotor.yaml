@@ -10,6 +10,7 @@ sim_node:
     real_time_factor: 1.0
     publish_rate: 100.0
     command_timeout: 0.5
+    hold_until_command: true   # held at the start until the controller commands (it would fall meanwhile)
     initial_qpos: [0.0, 1.0, 0.0]
     initial_qvel: [0.0, 0.0, 0.0]
 
@@ -38,8 +39,15 @@ nmpc_node:
     Q: [50.0, 50.0, 10.0, 1.0, 1.0, 0.1]
     R: [0.1, 0.1]
     Qf: [100.0, 100.0, 20.0, 2.0, 2.0, 0.2]
-    solver: ipopt
-    solver_options:
+    solver: fatrop
+    solver_options:        # compiled (JIT, cached): a flip at ~20 rad/s leaves no time for slow solves
+      fatrop:
+        jit: true
+        compiler: shell
+        jit_options:
+          flags: [-O1]
+        fatrop:
+          max_iter: 50
       ipopt:
         ipopt:
           max_iter: 50

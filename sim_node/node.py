@@ -36,6 +36,8 @@ SCHEMA = [
     Param('body_mass_scale', 'dict', {}, 'body_mass_scale.<body>: factor on that body\'s mass and inertia'),
     Param('push_body', 'str', '', 'body that ~/push acts on when its frame_id is empty (default: first body)'),
     Param('push_duration', 'float', 0.2, 'how long a ~/push acts [s]', positive),
+    Param('hold_until_command', 'bool', False, 'keep the robot at its initial state (time running) until the first '
+          'command that is not all zeros (a launch clamp: a flying robot does not fall while its controller starts)'),
 ] + mobile.SCHEMA
 
 class SimNode(ConfiguredNode):
@@ -52,6 +54,7 @@ class SimNode(ConfiguredNode):
         self.pacer = Pacer(p['real_time_factor'])
         self.next_publish = 0.0
         self.warnings = Throttle(1.0)  # at most one warning a second per kind of bad input
+        self.held = p['hold_until_command']
 
         self.state_pub = self.create_publisher(JointState, '/joint_states', DEPTH_1)
         self.clock_pub = self.create_publisher(Clock, '/clock', DEPTH_1)
@@ -71,6 +74,8 @@ class SimNode(ConfiguredNode):
         while self.running:
             with self.lock:
                 self.sim.step(self.steps_per_tick)
+                if self.held:
+                    self.sim.reset()
                 t = self.sim.time
                 state = None
                 if t >= self.next_publish - 1e-9:
@@ -90,6 +95,9 @@ class SimNode(ConfiguredNode):
         try:
             with self.lock:
                 self.sim.set_command(msg.data)
+                if self.held and any(msg.data):
+                    self.held = False
+                    self.get_logger().info(f'released from the initial state by the first command at {self.sim.time:.3f} s')
         except CommandError as e:
             self.warn(f'command {e.kind}', f'rejected command: {e}')
 

@@ -3,7 +3,7 @@
 Everything given (robot, files, --set values, duration, pushes, rendering) is checked before any node
 starts. With the controller among the nodes, the run is recorded from the topics and ends with a summary
 (settling time, final state error, max |u|, solve times, achieved rate), a PNG plot, and optionally a
-JSON summary and a rendered video. ``--duration`` counts from the controller's first command, so a
+JSON summary and a rendered video. ``--duration`` counts from the controller's first non-zero command (zeros are its safe command while it starts), so a
 controller that is still preparing (compiling its solver) is waited for, not cut short.
 """
 import json
@@ -171,7 +171,7 @@ def run(args) -> int:
                 while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
-            ready = (lambda: bool(recorder.tu)) if recorder else None
+            ready = (lambda: recorder.acting) if recorder else None
             code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
         except BaseException:
             processes.stop_all(procs)
@@ -235,8 +235,11 @@ def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
         s['plan_error'] = plan_error(t, x, plan, plan_start, what['track'], what['angles'])
     if sec['fuel']:
         s['fuel'] = {'closed_loop': control_integral(tu, u, sec['fuel'], s['control_start_s'], end)}
-        if plan is not None:
-            s['fuel']['plan'] = control_integral(plan[0], plan[2], sec['fuel'], plan[0][0], plan[0][-1])
+        if plan is not None:   # until its own touchdown, like the closed loop
+            tp, xp = np.asarray(plan[0]), np.asarray(plan[1])
+            down = np.flatnonzero(xp[:, what['touchdown']] <= goal[what['touchdown']] + sec['touchdown_height']) \
+                if what['touchdown'] is not None else []
+            s['fuel']['plan'] = control_integral(tp, plan[2], sec['fuel'], tp[0], tp[down[0]] if len(down) else tp[-1])
     lo, hi = model.u_min - 1e-9, model.u_max + 1e-9
     s['within_limits'] = bool(len(u) and np.all((u >= lo) & (u <= hi)))
     s['success'] = bool(ok and s['within_limits'] and not s['any_nan_command'])

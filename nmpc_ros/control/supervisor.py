@@ -110,8 +110,9 @@ class ControlLoop:
     def needs_plan(self) -> bool:
         return self.mode in ('track', 'tvlqr', 'open_loop')
 
-    def set_plan(self, t, x, u, start: float):
-        """Follow the plan (t (M,) from 0, x (M, nx), u (M, nu)) from absolute time ``start`` [s] on.
+    def set_plan(self, t, x, u, start):
+        """Follow the plan (t (M,) from 0, x (M, nx), u (M, nu)) from absolute time ``start`` [s] on (None:
+        from the time of the next step's state, e.g. when building the plan's gains took a while).
 
         Raises ValueError (and keeps the current plan) if it does not fit the model.
         """
@@ -141,6 +142,8 @@ class ControlLoop:
             return self._safe(f'implausible state {np.asarray(x).tolist()} (state_limit {self.p["state_limit"]})')
         if self.needs_plan and self.plan is None:
             return self._safe(f'{self.mode}: waiting for a plan', 'WAIT' if starting else 'ERROR')
+        if self.plan_start is None:
+            self.plan_start = t
         if self.mode == 'tvlqr':
             return self._clamped(Command(self.tvlqr.command(t - self.plan_start, x), 'OK', 'tvlqr'))
         if self.mode == 'open_loop':
@@ -186,6 +189,6 @@ class ControlLoop:
     def report(self) -> dict:
         """Figures of the steps since the last report (then forgotten), and the followed plan's start [s]."""
         summary, self.window = self.window.summary(), Window()
-        if self.plan is not None:
+        if self.plan is not None and self.plan_start is not None:
             summary['plan_start'] = self.plan_start
         return summary

@@ -106,11 +106,12 @@ class NMPCNode(ConfiguredNode):
         self.accept(plan)
 
     def accept(self, plan):
-        """Follow ``plan`` from the latest state's time, or from the first command when still holding."""
+        """Follow ``plan`` from the next state on (building its gains may take a while: the plan's time
+        starts when it is first used), or from the first command when still holding."""
         if self.holding():
             self.pending_plan = plan
         else:
-            self.follow(plan, self.state[0] if self.state else 0.0)
+            self.follow(plan, None)
 
     def on_setpoint(self, msg: JointState):
         try:
@@ -130,14 +131,14 @@ class NMPCNode(ConfiguredNode):
         response.message = self.plan_problem
         return response
 
-    def follow(self, plan, start: float):
-        """Follow ``plan`` (t, x, u) from time ``start`` [s] on, or say why not."""
+    def follow(self, plan, start):
+        """Follow ``plan`` (t, x, u) from time ``start`` [s] on (None: from the next step's state), or say why not."""
         try:
             self.loop.set_plan(*plan, start)
         except ValueError as e:
             return self._reject_plan(str(e))
-        self.get_logger().info(f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s '
-                               f'from t = {start:.3f} s')
+        when = 'the next state on' if start is None else f't = {start:.3f} s'
+        self.get_logger().info(f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s from {when}')
 
     def _reject_plan(self, why: str):
         self._publish_diag('ERROR', f'rejected plan: {why}', {})
@@ -187,8 +188,10 @@ class NMPCNode(ConfiguredNode):
         stamp, x, received = self.state if self.state else (now, None, now)
         holding = self.holding()
         if self.pending_plan is not None and not holding:
-            self.follow(self.pending_plan, stamp)
+            self.follow(self.pending_plan, None)   # from the next state on: building TVLQR gains takes time
             self.pending_plan = None
+            self.last_step_clock = self.now()
+            return
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'WAIT', None
