@@ -5,7 +5,7 @@ PY      := $(VENV)/bin/python
 PIP     := $(VENV)/bin/pip
 PREFIX  := $(abspath $(VENV))
 ROBOT   ?= cartpole
-MODE    ?=           # empty: the robot's configured mode (cart-pole: setpoint, diffdrive: track)
+MODE    ?=           # empty: the robot's configured mode (config/<robot>.yaml, nmpc_node.mode)
 DURATION ?= $(if $(filter diffdrive,$(ROBOT)),26,15)   # the diff-drive's figure-eight takes 20 s
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -65,6 +65,7 @@ $(VENV)/.prepared: $(VENV)/.package
 
 # The main job: simulator + planner + NMPC on the default robot, with a summary at the end.
 run: setup
+	$(VENV)/bin/nmpc-ros prepare --robot $(ROBOT)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) $(if $(strip $(MODE)),--mode $(MODE)) --duration $(DURATION)
 
 test: setup

@@ -26,11 +26,12 @@ planner_node:
     state_lower: [-.inf, 0.2, -.inf, -.inf, -.inf, -.inf]
     R: [1.0, 1.0]
 
-# NMPC along the planner's flip (track), or TVLQR (tvlqr): N = 25 steps of 0.04 s, Q on the error to the
-# plan, R on the deviation from the plan's thrusts; after the plan, the goal's hover is held.
+# TVLQR along the planner's flip (tvlqr, the default: no solve, so CPU load cannot delay it), or NMPC (track:
+# N = 25 steps of 0.04 s, Q on the error to the plan, R on the deviation from the plan's thrusts; ~1 ms
+# compiled solves, but a solve delayed by 100 ms mid-flip loses it). After the plan, the goal's hover is held.
 nmpc_node:
   ros__parameters:
-    mode: track
+    mode: tvlqr
     rate: 50.0
     horizon_steps: 25
     dt: 0.04
@@ -53,7 +54,7 @@ nmpc_node:
           max_iter: 50
     wrap_angles: [theta]
     state_timeout: 0.2
-    tvlqr_Q: [50.0, 50.0, 10.0, 5.0, 5.0, 1.0]
+    tvlqr_Q: [50.0, 300.0, 10.0, 5.0, 10.0, 1.0]   # z stiff: a 15 % heavier body sags 3 cm, not 7
     tvlqr_R: [1.0, 1.0]      # lower gains than R = 0.1, which chatter at 50 Hz (pitch inertia 2.5e-3 kg m^2)
     plan_horizon: 2.0
 

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from nmpc_ros import planner
+from nmpc_ros import config, planner
 
 from nmpc_ros.models import Model
 from nmpc_ros.ocp import OCP
@@ -64,3 +64,30 @@ def planner_for(robot: str, **overrides) -> planner.Planner:
 @pytest.fixture(scope='module')
 def cartpole_planner():
     return planner_for('cartpole')
+
+
+def sim_loop(robot: str, loop, seconds, mass=None, plan_from=None, push=None, allow_errors=False):
+    """Run the ControlLoop ``loop`` at its rate on the MuJoCo model of config/<robot>.yaml, from its sim_node
+    initial state, without ROS; returns (t, x, u) per control step. mass: {body: factor} (a mismatched
+    plant); plan_from: (t, x, u) followed from time 0; push: (time [s], body, force (3,) [N]) for 0.1 s.
+    Every step must be OK or WARN unless ``allow_errors``."""
+    from sim_node.sim import Simulator
+    sim_p = config.node_values(config.robot_file(robot), 'sim_node')
+    sim = Simulator(config.resolve(loop.p['mjcf']), sim_p.get('initial_qpos'), sim_p.get('initial_qvel'),
+                    command_timeout=1.0, body_mass_scale=mass)
+    if plan_from is not None:
+        loop.set_plan(*plan_from, start=0.0)
+    steps = int(round(loop.period / sim.timestep))
+    log = []
+    for _ in range(int(round(seconds / loop.period))):
+        s = sim.state()
+        x = np.concatenate([s.position, s.velocity])
+        if push and abs(s.t - push[0]) < loop.period / 2:
+            sim.push(push[1], push[2], duration=0.1)
+        cmd = loop.step(s.t, x, 0.0, s.t)
+        assert allow_errors or cmd.level != 'ERROR', cmd.message
+        sim.set_command(cmd.u)
+        sim.step(steps)
+        log.append((s.t, x, cmd.u))
+    t, x, u = (np.array(v) for v in zip(*log))
+    return t, x, u

@@ -4,16 +4,13 @@ open-loop plan fails), and the supervisor's safety rules."""
 import numpy as np
 import pytest
 
-from cases import planner_for
+from cases import planner_for, sim_loop
 from nmpc_ros import config, problems
 from nmpc_ros.control.lqr import care
 from nmpc_ros.control.reference import AngleTracker
 from nmpc_ros.control.supervisor import ControlLoop
 from nmpc_ros.control import settings
 from nmpc_ros.solvers import OCPSolver
-from sim_node.sim import Simulator
-
-CARTPOLE_XML = config.config_dir() / 'models' / 'cartpole.xml'
 
 
 def nmpc_params(**overrides) -> dict:
@@ -21,25 +18,9 @@ def nmpc_params(**overrides) -> dict:
 
 
 def closed_loop(loop, seconds, pole_mass_scale=1.0, plan_from=None, push=None, allow_errors=False):
-    """Run ``loop`` at its rate on the MuJoCo cart-pole; returns (t, x, u) per control step. Every step
-    must be OK or WARN unless ``allow_errors``."""
-    sim = Simulator(CARTPOLE_XML, command_timeout=1.0, body_mass_scale={'pole': pole_mass_scale})
-    if plan_from is not None:
-        loop.set_plan(*plan_from, start=0.0)
-    steps = int(round(loop.period / sim.timestep))
-    log = []
-    for k in range(int(round(seconds / loop.period))):
-        s = sim.state()
-        x = np.concatenate([s.position, s.velocity])
-        if push and abs(s.t - push[0]) < loop.period / 2:
-            sim.push('cart', [push[1], 0, 0], duration=0.1)
-        cmd = loop.step(s.t, x, 0.0, s.t)
-        assert allow_errors or cmd.level != 'ERROR', cmd.message
-        sim.set_command(cmd.u)
-        sim.step(steps)
-        log.append((s.t, x, cmd.u))
-    t, x, u = (np.array(v) for v in zip(*log))
-    return t, x, u
+    """Run ``loop`` on the MuJoCo cart-pole (cases.sim_loop); push: (time [s], force x on the cart [N])."""
+    return sim_loop('cartpole', loop, seconds, {'pole': pole_mass_scale}, plan_from,
+                    push and (push[0], 'cart', [push[1], 0, 0]), allow_errors)
 
 
 def upright_error(theta):

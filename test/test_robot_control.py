@@ -1,0 +1,90 @@
+"""Each robot's configured controller in the core (no ROS) on a mismatched plant (its mass 10-15 % off the
+model's, sim_node's body_mass_scale) and after a push, judged by the robot's own nmpc_ros_launch criterion
+(closed_loop.summarize / touchdown, as the launcher does). The cart-pole's are in test_control.py."""
+import numpy as np
+import pytest
+
+from cases import planner_for, sim_loop
+from nmpc_ros import config, problems
+from nmpc_ros.closed_loop import summarize, touchdown
+from nmpc_ros.control import settings
+from nmpc_ros.control.supervisor import ControlLoop
+
+
+def criterion(robot) -> dict:
+    return config.node_values(config.robot_file(robot), 'nmpc_ros_launch')
+
+
+def run(robot, seconds, mode=None, mass=None, push=None):
+    """The robot's controller (its configured mode, or ``mode``) closed around the MuJoCo plant; the plan
+    modes follow the planner's configured plan. Returns (t, x, u, goal, loop)."""
+    p = settings.configured(robot, **({'mode': mode} if mode else {}))
+    loop = ControlLoop(problems.model_of(p), p)
+    plan = None
+    if loop.needs_plan:
+        planned = planner_for(robot).plan(horizon=p['plan_horizon'] or None, dense_samples=201)
+        assert planned.success, planned.message
+        plan, goal = planned.dense, planned.dense[1][-1]
+    else:
+        goal = loop.setpoint.x_ref
+    t, x, u = sim_loop(robot, loop, seconds, mass, plan, push, allow_errors=True)
+    assert np.all(np.isfinite(u)) and np.all((u >= loop.u_lb - 1e-9) & (u <= loop.u_ub + 1e-9))
+    return t, x, u, goal, loop
+
+
+def settled(robot, t, x, u, goal, loop) -> dict:
+    c, names = criterion(robot), loop.model.state_names
+    s = summarize(t, x, t, u, goal, [names.index(n) for n in c['watch']], c['tolerance'], loop.angles)
+    s['success'] = s['settle_time_s'] is not None and s['settle_time_s'] <= c['settle_within'] and \
+        s['held_s'] >= c['hold']
+    return s
+
+
+def landed(t, x, u, goal, loop) -> dict:
+    c, names = criterion('lander'), loop.model.state_names
+    return touchdown(t, x, goal, names.index(c['touchdown']), c['touchdown_height'],
+                     [names.index(n) for n in c['watch']], c['tolerance'], 0.0, loop.angles)
+
+
+@pytest.mark.parametrize('robot, mode, body, scale, seconds', [
+    ('pendulum', 'setpoint', 'pole', 0.85, 8.0),   # NMPC swing-up; a 15 % heavier pole defeats it (see README)
+    ('pendulum', 'tvlqr', 'pole', 1.15, 8.0),
+    ('quadrotor', 'track', 'body', 1.15, 5.0),
+    ('quadrotor', 'tvlqr', 'body', 1.15, 5.0),
+])
+def test_mismatched_plant_still_settles(robot, mode, body, scale, seconds, record_property):
+    t, x, u, goal, loop = run(robot, seconds, mode, {body: scale})
+    s = settled(robot, t, x, u, goal, loop)
+    record_property('figure', f'{robot} {mode}, {body} x{scale}: settled {s["settle_time_s"]} s, '
+                              f'final error {np.round(s["final_error"], 4).tolist()}')
+    assert s['success'], s
+
+
+@pytest.mark.parametrize('mode, scale', [('tvlqr', 0.9), ('tvlqr', 1.1), ('track', 0.9)])
+def test_mismatched_lander_still_lands(mode, scale, record_property):
+    """10 % off either way (heavier needs the thrust margin the plan leaves: control_upper 2.7 of 3 N). NMPC
+    tracking lands a 10 % heavier lander too, but 0.107 rad from upright (tolerance 0.1): it reaches the pad
+    earlier than the plan, in the middle of the plan's last attitude correction."""
+    t, x, u, goal, loop = run('lander', 7.0, mode, {'body': scale})
+    td = landed(t, x, u, goal, loop)
+    record_property('figure', f'lander {mode}, body x{scale}: touchdown {td}')
+    assert td and td['landed'], td
+
+
+@pytest.mark.parametrize('robot, push, seconds', [
+    ('pendulum', (5.0, 'pole', [8.0, 0, 0]), 10.0),        # balancing upright: 8 N on the bob for 0.1 s
+    ('quadrotor', (3.0, 'body', [3.0, 0, 0]), 6.0),        # hovering at the goal: 3 N sideways for 0.1 s
+])
+def test_push_is_rejected(robot, push, seconds):
+    t, x, u, goal, loop = run(robot, seconds, push=push)
+    after = t > push[0]
+    err = np.abs(x[after][:, 0] - goal[0])
+    assert np.max((err + np.pi) % (2 * np.pi) - np.pi if robot == 'pendulum' else err) > 0.05  # it did move
+    s = settled(robot, t, x, u, goal, loop)
+    assert s['settle_time_s'] is not None and s['held_s'] >= 1.5, s
+
+
+def test_lander_pushed_during_descent_still_lands():
+    t, x, u, goal, loop = run('lander', 7.0, push=(1.5, 'body', [1.0, 0, 0]))   # 1 N sideways for 0.1 s
+    td = landed(t, x, u, goal, loop)
+    assert td and td['landed'], td

@@ -1,0 +1,34 @@
+"""Every shipped robot closes its loop over DDS: ``nmpc-ros launch`` with the real sim_node, planner_node
+and nmpc_node, judged by the success criterion of the robot's own nmpc_ros_launch section (settled and
+held, or landed at touchdown), with every command finite and within the actuator limits. The cart-pole
+and the diff-drive have theirs in test_nmpc_node.py and test_diffdrive.py. About 25-40 s per robot."""
+import json
+
+import pytest
+
+from rosproc import Process, cli
+
+RUNS = {   # robot: launch duration [s] from the first command (its task, and time to show it held)
+    'pendulum': 10,
+    'quadrotor': 6,
+    'lander': 7,
+}
+
+
+@pytest.mark.parametrize('robot', sorted(RUNS))
+def test_robot_closes_the_loop(tmp_path, robot, record_property):
+    summary = tmp_path / 'summary.json'
+    launch = Process(cli('launch', '--robot', robot, '--duration', RUNS[robot], '--out', tmp_path,
+                         '--summary', summary))
+    assert launch.wait(240.0) == 0, launch.output
+    s = json.loads(summary.read_text())
+    record_property('figure', f'{robot} {s["mode"]}: settled {s["settle_time_s"]} s, final error {s["final_error"]}, '
+                              f'touchdown {s.get("touchdown")}, plan error {s.get("plan_error")}, fuel {s.get("fuel")}, '
+                              f'min {s.get("minimum")}')
+    assert s['success'], launch.output
+    assert s['within_limits'] and not s['any_nan_command']
+    assert (tmp_path / f'{robot}_{s["mode"]}.png').stat().st_size > 10_000
+    if robot == 'quadrotor':   # the flip followed closely, never below the planner's floor
+        assert s['plan_error']['rms'] < 0.1 and s['minimum']['z'] > 0.15, s
+    if robot == 'lander':      # the feedback costs little fuel over the plan's optimum
+        assert abs(s['fuel']['closed_loop'] / s['fuel']['plan'] - 1) < 0.1, s['fuel']
