@@ -102,6 +102,7 @@ def test_cartpole_model_reads_reference_numbers_from_mjcf():
 
 
 @pytest.mark.parametrize('robot, x0', [('pendulum', [0.3, -1.0]),
+                                       ('acrobot', [0.4, -0.8, 1.0, -2.0]),
                                        ('quadrotor', [0.0, 1.0, 0.1, 0.2, 0.0, -0.5]),
                                        ('lander', [0.0, 10.0, -0.2, 1.0, -1.0, 0.1])])
 def test_mjcf_matches_casadi_model(robot, x0, record_property):

@@ -46,16 +46,18 @@ def landed(t, x, u, goal, loop) -> dict:
                      [names.index(n) for n in c['watch']], c['tolerance'], 0.0, loop.angles)
 
 
-@pytest.mark.parametrize('robot, mode, body, scale, seconds', [
-    ('pendulum', 'setpoint', 'pole', 0.85, 8.0),   # NMPC swing-up; a 15 % heavier pole defeats it (see README)
-    ('pendulum', 'tvlqr', 'pole', 1.15, 8.0),
-    ('quadrotor', 'track', 'body', 1.15, 5.0),
-    ('quadrotor', 'tvlqr', 'body', 1.15, 5.0),
+@pytest.mark.parametrize('robot, mode, mass, seconds', [
+    ('pendulum', 'setpoint', {'pole': 0.85}, 8.0),   # NMPC swing-up; a 15 % heavier pole defeats it (README)
+    ('pendulum', 'tvlqr', {'pole': 1.15}, 8.0),
+    ('quadrotor', 'track', {'body': 1.15}, 5.0),
+    ('quadrotor', 'tvlqr', {'body': 1.15}, 5.0),      # 15 % lighter: a 25 Hz limit cycle in pitch (README)
+    ('acrobot', 'setpoint', {'link1': 1.1, 'link2': 1.1}, 8.0),       # 1.15: settles after 6.3 s, not 6
+    ('acrobot', 'setpoint', {'link1': 0.85, 'link2': 0.85}, 8.0),
 ])
-def test_mismatched_plant_still_settles(robot, mode, body, scale, seconds, record_property):
-    t, x, u, goal, loop = run(robot, seconds, mode, {body: scale})
+def test_mismatched_plant_still_settles(robot, mode, mass, seconds, record_property):
+    t, x, u, goal, loop = run(robot, seconds, mode, mass)
     s = settled(robot, t, x, u, goal, loop)
-    record_property('figure', f'{robot} {mode}, {body} x{scale}: settled {s["settle_time_s"]} s, '
+    record_property('figure', f'{robot} {mode}, mass x{mass}: settled {s["settle_time_s"]} s, '
                               f'final error {np.round(s["final_error"], 4).tolist()}')
     assert s['success'], s
 
@@ -74,6 +76,7 @@ def test_mismatched_lander_still_lands(mode, scale, record_property):
 @pytest.mark.parametrize('robot, push, seconds', [
     ('pendulum', (5.0, 'pole', [8.0, 0, 0]), 10.0),        # balancing upright: 8 N on the bob for 0.1 s
     ('quadrotor', (3.0, 'body', [3.0, 0, 0]), 6.0),        # hovering at the goal: 3 N sideways for 0.1 s
+    ('acrobot', (5.0, 'link2', [3.0, 0, 0]), 10.0),        # balancing upright: 3 N on the second link
 ])
 def test_push_is_rejected(robot, push, seconds):
     t, x, u, goal, loop = run(robot, seconds, push=push)

@@ -12,6 +12,7 @@ RUNS = {   # robot: launch duration [s] from the first command (its task, and ti
     'pendulum': 10,
     'quadrotor': 6,
     'lander': 7,
+    'acrobot': 10,   # added by following docs/adding_a_robot.md
 }
 
 

@@ -1,8 +1,9 @@
 """Robot models: x' = f(x, u) in CasADi, parameters read from each robot's MJCF file."""
-from . import cartpole, lander, mjcf, pendulum, quadrotor, unicycle
+from . import acrobot, cartpole, lander, mjcf, pendulum, quadrotor, unicycle
 from .base import Model
 
 FROM_MJCF = {
+    'acrobot': acrobot.from_mjcf,
     'cartpole': cartpole.from_mjcf,
     'pendulum': pendulum.from_mjcf,
     'quadrotor': quadrotor.from_mjcf,
