@@ -13,7 +13,7 @@ export AMENT_PREFIX_PATH := $(PREFIX)
 # The CLI and the nodes read the checkout's config/ (edits apply at once, no reinstall).
 export NMPC_ROS_CONFIG := $(abspath config)
 
-.PHONY: setup system-deps run test bench clean
+.PHONY: setup system-deps run test bench robot-table clean
 
 setup: system-deps $(VENV)/.prepared
 
@@ -74,6 +74,11 @@ test: setup
 bench: setup
 	$(PIP) install --quiet -r bench/requirements.txt -c constraints.txt
 	$(PY) bench/run_all.py
+
+# The README's robot table from real runs (every robot's modes, and a mismatch with a push; ~10 min).
+robot-table: setup
+	for r in cartpole acrobot quadrotor; do $(VENV)/bin/nmpc-ros prepare --robot $$r || exit 1; done
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-18} $(PY) tools/robot_table.py
 
 clean:
 	rm -rf $(VENV) build install log

@@ -35,8 +35,15 @@ nmpc_node:
     Q: [10.0, 10.0, 0.1, 0.1]
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
-    solver: ipopt
-    solver_options:
+    solver: fatrop
+    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first, ~30 s once)
+      fatrop:
+        jit: true
+        compiler: shell
+        jit_options:
+          flags: [-O1]
+        fatrop:
+          max_iter: 50
       ipopt:
         ipopt:
           max_iter: 50

@@ -54,7 +54,8 @@ def add_parser(sub):
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
                    help='override one parameter, e.g. sim_node.body_mass_scale.pole=1.2 (repeatable)')
     p.add_argument('--push', action='append', default=[], metavar='TIME:FX',
-                   help='push the simulated robot with FX newtons along x at sim time TIME (repeatable)')
+                   help='push the simulated robot with FX newtons along x, TIME s (sim time) after the '
+                        'controller\'s first command (repeatable)')
     p.add_argument('--out', default='out', help='folder for the plot (default ./out)')
     p.add_argument('--summary', metavar='FILE', help='also write the summary as JSON')
     p.add_argument('--video', metavar='FILE', help='render the run to a GIF (needs MUJOCO_GL=egl and libEGL)')
@@ -168,7 +169,8 @@ def run(args) -> int:
                 procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
 
             def on_tick():
-                while recorder and schedule and recorder.sim_time() >= schedule[0][0]:
+                while recorder and recorder.acting and schedule and \
+                        recorder.sim_time() - recorder.acting_since >= schedule[0][0]:
                     recorder.push([schedule.pop(0)[1], 0.0, 0.0])
 
             ready = (lambda: recorder.acting) if recorder else None

@@ -27,6 +27,7 @@ class Recorder:
         self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
         self.solve_times, self.reports, self.plan = [], [], None
         self.acting = False   # a command other than all zeros (the safe command while starting) has come
+        self.acting_since = None   # sim time [s] of the latest state when it came
         self.io = robot_io.for_model(model)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
@@ -54,7 +55,8 @@ class Recorder:
     def on_command(self, msg):
         self.tu.append(time.monotonic())
         self.u.append(self.io.command_values(msg))
-        self.acting = self.acting or bool(np.any(self.u[-1]))
+        if not self.acting and np.any(self.u[-1]):
+            self.acting, self.acting_since = True, self.sim_time()
 
     def on_plan(self, msg):
         try:
