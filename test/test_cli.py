@@ -101,6 +101,7 @@ def test_launch_fails_when_a_node_dies(spawn, tmp_path):
     (['--params', '/nonexistent.yaml'], '--params: no such file /nonexistent.yaml'),
     (['--duration', '-1'], '--duration must be >= 0'),
     (['--set', 'nmpc_ros_launch.watch=[elbow]'], "watch: no state named 'elbow'"),
+    (['--set', 'nmpc_ros_launch.tolerance=[0.05, 0.1]'], 'tolerance: needs one value > 0 per watched state (1)'),
 ])
 def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words):
     """Issue 7.9: every launch input is checked first: a message, exit code 2, no node started."""

@@ -6,7 +6,7 @@ import pytest
 
 from cases import planner_for, sim_loop
 from nmpc_ros import config, problems
-from nmpc_ros.closed_loop import summarize, touchdown
+from nmpc_ros.closed_loop import control_integral, summarize, touchdown
 from nmpc_ros.control import settings
 from nmpc_ros.control.supervisor import ControlLoop
 
@@ -91,3 +91,16 @@ def test_lander_pushed_during_descent_still_lands():
     t, x, u, goal, loop = run('lander', 7.0, push=(1.5, 'body', [1.0, 0, 0]))   # 1 N sideways for 0.1 s
     td = landed(t, x, u, goal, loop)
     assert td and td['landed'], td
+
+
+def test_touchdown_and_fuel_figures_against_hand_values():
+    """A body falling at 1 m/s from z = 10 m while its engine holds 2 N: it comes within 0.5 m of the ground
+    at t = 9.5 s; ∫ 2 N dt from the first command (t = 1 s) to then is 17 N s."""
+    t = np.arange(0.0, 12.0, 0.01)
+    x = np.stack([0.1 * np.ones_like(t), 10.0 - t, np.zeros_like(t), np.zeros_like(t), -np.ones_like(t),
+                  np.zeros_like(t)], axis=1)
+    td = touchdown(t, x, np.zeros(6), 1, 0.5, [0, 4], [0.2, 0.5], 1.0)
+    assert td['time_s'] == pytest.approx(8.5) and td['error'] == pytest.approx([0.1, 1.0]) and not td['landed']
+    u = np.stack([2.0 * np.ones_like(t), np.zeros_like(t)], axis=1)
+    assert control_integral(t, u, [1.0, 0.0], 1.0, 1.0 + td['time_s']) == pytest.approx(17.0)
+    assert touchdown(t, x + [0, 20, 0, 0, 0, 0], np.zeros(6), 1, 0.5, [0], [0.2], 0.0) is None
