@@ -38,10 +38,13 @@ ROBOTS = {
 START, END = '<!-- robot-table:start -->', '<!-- robot-table:end -->'
 
 
-def launch(robot, mode, duration, out: Path, sets=(), pushes=()) -> dict:
-    """One run's JSON summary (or {'error': ...})."""
-    tag = f'{robot}_{mode}' + ('_mismatch' if sets else '')
-    summary = out / f'{tag}.json'
+def launch(robot, mode, duration, out: Path, sets=(), pushes=(), reuse=False) -> dict:
+    """One run's JSON summary (or {'error': ...}); ``reuse``: the summary a previous run left, if any."""
+    out = out / 'mismatch_push' if sets else out   # the plot is named <robot>_<mode>.png
+    out.mkdir(parents=True, exist_ok=True)
+    summary = out / f'{robot}_{mode}.json'
+    if reuse and summary.exists():
+        return json.loads(summary.read_text())
     cmd = [str(ROOT / '.venv/bin/nmpc-ros'), 'launch', '--robot', robot, '--mode', mode, '--duration', str(duration),
            '--out', str(out), '--summary', str(summary)]
     for s in sets:
@@ -58,8 +61,13 @@ def launch(robot, mode, duration, out: Path, sets=(), pushes=()) -> dict:
     return s
 
 
-def result(s) -> str:
-    """The measured outcome in a table cell."""
+def result(s, pushed_at=None) -> str:
+    """The measured outcome in a table cell; ``pushed_at`` [s after the first command]: a disturbed run,
+    which succeeds when it settles again after the push (or lands)."""
+    return _cell(s, pushed_at).replace('|', '\\|')
+
+
+def _cell(s, pushed_at):
     if 'error' in s:
         return 'no run: ' + s['error'].splitlines()[-1][:80]
     verdict = '✓' if s['success'] else '✗'
@@ -75,7 +83,11 @@ def result(s) -> str:
         e = s['tracking']
         return f'✓ RMS {100 * e["position_error_rms_m"]:.2f} cm, max {100 * e["position_error_max_m"]:.2f} cm along the path' \
             if e['position_error_rms_m'] < 0.05 else f'✗ RMS {100 * e["position_error_rms_m"]:.2f} cm'
+    if pushed_at is not None:
+        verdict = '✓' if s['settle_time_s'] is not None and s['settle_time_s'] >= pushed_at else '✗'
     settle = 'never settled' if s['settle_time_s'] is None else f'settled {s["settle_time_s"]:.2f} s'
+    if s['held_s'] is not None:
+        settle += f' (held {s["held_s"]:.1f} s)'
     cell = f'{verdict} {settle}, final error {max(s["final_error"]):.1e}'
     if s.get('plan_error'):
         cell += f', error to the plan RMS {s["plan_error"]["rms"]:.3f}'
@@ -87,7 +99,7 @@ def result(s) -> str:
 def table(rows) -> str:
     lines = ['| robot | state / control | task | mode | result (nominal) | mismatch + push (configured mode) |',
              '|---|---|---|---|---|---|']
-    lines += [f'| {" | ".join(r)} |' for r in rows]
+    lines += ['| ' + ' | '.join(re.sub(r'(?<!\\)\|', r'\\|', c) for c in r) + ' |' for r in rows]
     return '\n'.join(lines)
 
 
@@ -95,10 +107,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--robots', nargs='+', default=list(ROBOTS), choices=list(ROBOTS))
     ap.add_argument('--no-readme', action='store_true', help='print the table only')
+    ap.add_argument('--reuse', action='store_true', help='rebuild the table from the summaries the last runs left '
+                    'in out/robot_table/ (runs only what is missing)')
     args = ap.parse_args()
     out = ROOT / 'out' / 'robot_table'
     out.mkdir(parents=True, exist_ok=True)
-    load = Path('/proc/loadavg').read_text().split()[:3] if Path('/proc/loadavg').exists() else ['?'] * 3
+    loadfile = out / 'load.txt'   # the load while the runs ran, kept for --reuse
+    load = loadfile.read_text().split() if args.reuse and loadfile.exists() else None
     rows = []
     for robot in args.robots:
         task, duration, others, disturbed = ROBOTS[robot]
@@ -106,16 +121,20 @@ def main() -> int:
         model = problems.model_of(p)
         state = f'[{", ".join(model.state_names)}] / [{", ".join(model.control_names)}]'
         for i, mode in enumerate([p['mode']] + others):
-            s = launch(robot, mode, duration, out)
+            s = launch(robot, mode, duration, out, reuse=args.reuse)
             extra = ''
             if i == 0 and disturbed:
                 sets, pushes = disturbed
-                d = launch(robot, mode, duration, out, sets, pushes)
-                extra = f'{", ".join(x.split("sim_node.")[1] for x in sets)}, push {pushes[0].replace(":", " s: ")} N: ' \
-                        + result(d)
+                d = launch(robot, mode, duration, out, sets, pushes, args.reuse)
+                at, force = (float(v) for v in pushes[0].split(':'))
+                extra = f'{", ".join(x.split("body_mass_scale.")[1] for x in sets)}, push {force:g} N at {at:g} s: ' \
+                        + result(d, at)
             elif i == 0:
                 extra = 'n/a (a kinematic base)'
             rows.append([robot if i == 0 else '', state if i == 0 else '', task if i == 0 else '', mode, result(s), extra])
+    if load is None:
+        load = Path('/proc/loadavg').read_text().split()[:3]
+        loadfile.write_text(' '.join(load))
     text = table(rows) + f'\n\nGenerated by `make robot-table` (tools/robot_table.py); load average during the runs ' \
                          f'{" ".join(load)} (2 cores).'
     print(text)
