@@ -27,5 +27,5 @@ def test_every_node_section_is_valid(robot):
 
 
 def test_an_unknown_robot_names_the_known_ones():
-    with pytest.raises(config.ParameterError, match='known robots: cartpole, diffdrive, lander, pendulum, quadrotor'):
+    with pytest.raises(config.ParameterError, match='known robots: acrobot, cartpole, diffdrive, lander, pendulum, quadrotor'):
         config.robot_file('nosuchrobot')

@@ -10,7 +10,7 @@ from rosproc import Process, cli
 
 RUNS = {   # robot: launch duration [s] from the first command (its task, and time to show it held)
     'pendulum': 10,
-    'quadrotor': 6,
+    'quadrotor': 8,
     'lander': 7,
     'acrobot': 10,   # added by following docs/adding_a_robot.md
 }

@@ -128,7 +128,7 @@ def test_launch_file_describes_the_configured_nodes_with_the_argument_files_last
                                        'nmpc_node': {'use_sim_time': True}}
     assert argument_files(launch_file_nodes({'mode': 'track', 'use_sim_time': 'false'})) == {
         'sim_node': {}, 'planner_node': {'use_sim_time': False}, 'nmpc_node': {'use_sim_time': False, 'mode': 'track'}}
-    assert [n['name'] for n in launch_file_nodes({'robot': 'pendulum'})] == ['sim_node', 'planner_node']
+    assert [n['name'] for n in launch_file_nodes({'robot': 'pendulum'})] == ['sim_node', 'planner_node', 'nmpc_node']
     with pytest.raises(config.ParameterError, match='use_sim_time: must be true or false'):
         launch_file_nodes({'use_sim_time': 'yes'})
 
