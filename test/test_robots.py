@@ -1,7 +1,9 @@
 """Every shipped robot closes its loop over DDS: ``nmpc-ros launch`` with the real sim_node, planner_node
 and nmpc_node, judged by the success criterion of the robot's own nmpc_ros_launch section (settled and
 held, or landed at touchdown), with every command finite and within the actuator limits. The cart-pole
-and the diff-drive have theirs in test_nmpc_node.py and test_diffdrive.py. About 25-40 s per robot."""
+and the diff-drive have theirs in test_nmpc_node.py and test_diffdrive.py. About 25-40 s per robot.
+Timing-sensitive: at a load average of ~8 on 2 cores states arrived later than state_timeout (the safe,
+zero command: the flyers fall) and the acrobot's NMPC missed its deadlines; at ~3-4 all four passed."""
 import json
 
 import pytest
