@@ -5,7 +5,7 @@ PY      := $(VENV)/bin/python
 PIP     := $(VENV)/bin/pip
 PREFIX  := $(abspath $(VENV))
 ROBOT   ?= cartpole
-MODE    ?=           # empty: the robot's configured mode (cart-pole: setpoint, diffdrive: track)
+MODE    ?=           # empty: the robot's configured mode (config/<robot>.yaml, nmpc_node.mode)
 DURATION ?= $(if $(filter diffdrive,$(ROBOT)),26,15)   # the diff-drive's figure-eight takes 20 s
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
@@ -13,7 +13,7 @@ export AMENT_PREFIX_PATH := $(PREFIX)
 # The CLI and the nodes read the checkout's config/ (edits apply at once, no reinstall).
 export NMPC_ROS_CONFIG := $(abspath config)
 
-.PHONY: setup system-deps run test bench clean
+.PHONY: setup system-deps run test bench robot-table clean
 
 setup: system-deps $(VENV)/.prepared
 
@@ -68,6 +68,7 @@ $(VENV)/.prepared: $(VENV)/.package
 
 # The main job: simulator + planner + NMPC on the default robot, with a summary at the end.
 run: setup
+	$(VENV)/bin/nmpc-ros prepare --robot $(ROBOT)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) $(if $(strip $(MODE)),--mode $(MODE)) --duration $(DURATION)
 
 test: setup
@@ -76,6 +77,11 @@ test: setup
 bench: setup
 	$(PIP) install --quiet -r bench/requirements.txt -c constraints.txt
 	$(PY) bench/run_all.py
+
+# The README's robot table from real runs (every robot's modes, and a mismatch with a push; ~10 min).
+robot-table: setup
+	for r in cartpole acrobot quadrotor; do $(VENV)/bin/nmpc-ros prepare --robot $$r || exit 1; done
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-18} $(PY) tools/robot_table.py
 
 clean:
 	rm -rf $(VENV) build install log

@@ -23,32 +23,38 @@ planner_node:
     goal: [3.141592653589793, 0.0]
     R: [1.0]
 
-# NMPC to upright (multiple shooting, RK4, 3 s horizon), and the fallback of `mode: lqr_tree` outside the
-# tree's funnels (`nmpc-ros launch --robot pendulum --mode lqr_tree --tree TREE`).
+# NMPC swing-up and balance (multiple shooting, RK4): N = 50 steps of 0.06 s (3 s, long enough to see that
+# pumping pays), Q on the error to upright; track and tvlqr follow the planner's 4 s swing-up instead;
+# lqr_tree (`--mode lqr_tree --tree TREE`) falls back to this NMPC outside the tree's funnels.
 nmpc_node:
   ros__parameters:
     mode: setpoint
-    rate: 100.0
-    horizon_steps: 60
-    dt: 0.05
+    rate: 50.0
+    horizon_steps: 50
+    dt: 0.06
     setpoint: [3.141592653589793, 0.0]
-    Q: [10.0, 1.0]
+    Q: [10.0, 0.1]
     R: [0.1]
-    Qf: [100.0, 10.0]
-    solver: fatrop          # not JIT-compiled: ~5 ms warm on this machine, enough for a fallback
+    Qf: [100.0, 1.0]
+    solver: ipopt
     solver_options:
-      fatrop:
-        fatrop:
-          max_iter: 200
+      ipopt:
+        ipopt:
+          max_iter: 50
     wrap_angles: [hinge]
     state_timeout: 0.2
+    tvlqr_Q: [10.0, 1.0]
+    tvlqr_R: [0.1]
+    plan_horizon: 4.0
     tree_file: ''
 
-# Read by `nmpc-ros launch` only: the summary times when |hinge - goal| < tolerance for good.
+# Read by `nmpc-ros launch` only: settled when upright and still; success if within 6 s and held 3 s.
 nmpc_ros_launch:
   ros__parameters:
-    watch: hinge
-    tolerance: 0.05
+    watch: [hinge, hinge_dot]
+    tolerance: [0.05, 0.1]
+    settle_within: 6.0
+    hold: 3.0
 
 # Read by `nmpc-ros roa` and `nmpc-ros lqr-tree`: the goal LQR, its simulated checks, the tree's box.
 nmpc_ros_verification:
