@@ -228,7 +228,8 @@ def test_the_soft_track_bound_holds_in_a_swing_up_beside_it():
     cart within 1 cm of the bound, though its unconstrained swing would run the cart past it."""
     p = nmpc_params(setpoint=[1.8, np.pi, 0.0, 0.0])
     loop = ControlLoop(problems.model_of(p), p)
-    sim = Simulator(CARTPOLE_XML, initial_qpos=[1.8, 0.0], command_timeout=1.0)
+    from sim_node.sim import Simulator
+    sim = Simulator(config.resolve(p['mjcf']), initial_qpos=[1.8, 0.0], command_timeout=1.0)
     steps, xs = int(round(loop.period / sim.timestep)), []
     for _ in range(int(round(7.0 / loop.period))):
         s = sim.state()

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault('NMPC_ROS_CONFIG', str(ROOT / 'config'))
 
-from nmpc_ros import config, problems  # noqa: E402
+from nmpc_ros import problems  # noqa: E402
 from nmpc_ros.control import settings  # noqa: E402
 
 # robot: (task, launch duration [s], other modes, mismatch and push: (--set values, --push TIME:FX) or None)
