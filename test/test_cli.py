@@ -104,6 +104,9 @@ def test_launch_fails_when_a_node_dies(spawn, tmp_path):
     (['--params', '/nonexistent.yaml'], '--params: no such file /nonexistent.yaml'),
     (['--duration', '-1'], '--duration must be >= 0'),
     (['--set', 'nmpc_ros_launch.watch=[elbow]'], "watch: no state named 'elbow'"),
+    (['--mode', 'lqr_tree'], 'lqr_tree mode needs tree_file'),
+    (['--mode', 'lqr_tree', '--tree', '/nonexistent.npz'], 'tree_file'),
+    (['--set', 'nmpc_node.setpoint=[5.0, 3.14159, 0.0, 0.0]'], 'setpoint: outside the state bounds'),
     (['--set', 'nmpc_ros_launch.tolerance=[0.05, 0.1]'], 'tolerance: needs one value > 0 per watched state (1)'),
 ])
 def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words):

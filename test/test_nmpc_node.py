@@ -149,27 +149,30 @@ def upright_near(msg, x_goal, tol=0.05):
 
 def test_a_planner_query_never_moves_the_robot(ros, tmp_path):
     """Issue 7.1: while track mode balances the cart at its goal, asking the planner for a plan is only
-    a question (the cart stays put), and a plan handed to the controller that starts elsewhere is refused
-    with the reason."""
+    a question (the cart stays put); a plan handed to the controller that starts elsewhere is refused with
+    the reason (exit 1), and one planned from where the robot is (--execute's default) is followed."""
     summary = tmp_path / 'summary.json'
-    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'track', '--duration', 16, '--out', tmp_path,
+    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'track', '--duration', 120, '--out', tmp_path,
                          '--summary', summary))
     try:
         ros.messages(JointState, '/joint_states', 1, timeout=180.0, where=lambda m: upright_near(m, 1.0))
-        with ros.record(Float64MultiArray, COMMANDS) as commands, \
-                ros.record(DiagnosticArray, '/diagnostics') as diags:
-            asked = run(cli('plan', '--robot', 'cartpole', '--service', '--wait', 30), timeout=90.0)
-            handed = run(cli('plan', '--robot', 'cartpole', '--service', '--execute', '--wait', 30), timeout=90.0)
+        def cli_run(*args):  # the test keeps spinning meanwhile: every command is recorded
+            p = Process(cli('plan', '--robot', 'cartpole', '--service', '--wait', 30, *args))
+            ros.spin_until(lambda: p.proc.poll() is not None, 120.0)
+            return p.wait(5.0), p.output
+        with ros.record(Float64MultiArray, COMMANDS) as commands:
+            asked = cli_run()
+            far = cli_run('--execute', '--start', 0, 0, 0, 0)
+            here = cli_run('--execute')
             ros.spin_for(3.0)
-        assert asked.returncode == 0 and 'hermite_simpson' in asked.stdout, asked.stderr
-        assert handed.returncode == 0 and 'handed to /nmpc_node/plan' in handed.stdout, handed.stderr
+        assert asked[0] == 0 and 'hermite_simpson' in asked[1], asked
+        assert far[0] == 1 and 'rejected plan: it starts' in far[1], far
+        assert here[0] == 0 and '/nmpc_node: following a plan' in here[1], here
         u = np.array([m.data for _, m in commands])
         assert len(u) > 100 and np.max(np.abs(u)) < 2.0, np.max(np.abs(u))
-        messages = [s.message for _, d in diags for s in d.status]
-        assert any('rejected plan: it starts' in m and 'from the current state' in m for m in messages), messages
         assert ros.messages(JointState, '/joint_states', 1, timeout=5.0, where=lambda m: upright_near(m, 1.0))
     finally:
-        assert launch.wait(60.0) == 0, launch.output
+        assert launch.interrupt(timeout=60.0) == 0, launch.output  # Ctrl-C: the run ends with its summary
     s = json.loads(summary.read_text())
     assert s['final_state_error_norm'] < 0.05, s
 

@@ -16,6 +16,7 @@ import yaml
 from .. import config, launch_args, problems, tracking
 from ..closed_loop import control_integral, plan_error, plot_run, summarize, touchdown
 from ..control import settings as controller
+from ..control.lqr_tree import follower
 from ..control.vhc import VHCMode
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
@@ -124,10 +125,15 @@ def check(args, settings: dict, nodes: list):
     unknown = sorted(set(settings) - set(schemas))
     if unknown:
         raise ValueError(f'--set: no node named {", ".join(unknown)} (nodes: {", ".join(schemas)})')
-    for node in [NODES[n] for n in nodes] + [LAUNCH_SECTION]:
+    summary = [LAUNCH_SECTION] if 'nmpc' in nodes and 'sim' in nodes else []  # read only for the summary
+    for node in [NODES[n] for n in nodes] + summary:
         values = node_settings(args.robot, node, args.params, settings)
         try:
-            config.validate(schemas[node], values, ignore=ROS_OWN)
+            checked = config.validate(schemas[node], values, ignore=ROS_OWN)
+            if node == 'nmpc_node':  # what needs the model too: sizes, names, the LQR-tree file
+                model = problems.model_of(checked)
+                controller.resolve(model, checked)
+                follower(model, checked)
         except config.ParameterError as e:
             raise ValueError(f'{node}: {e}') from None
     if args.video:

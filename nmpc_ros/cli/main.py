@@ -5,6 +5,8 @@ import sys
 
 if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a display: EGL, chosen before
     os.environ.setdefault('MUJOCO_GL', 'egl')  # mujoco is first imported
+if not os.environ.get('AMENT_PREFIX_PATH'):  # the ament index of this installation (message definitions
+    os.environ['AMENT_PREFIX_PATH'] = sys.prefix  # for bags, share/ files) when the shell has none
 
 from rclpy.executors import ExternalShutdownException
 

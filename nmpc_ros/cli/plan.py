@@ -36,8 +36,9 @@ def add_parser(sub):
     p.add_argument('--progress', type=float, default=1.0, metavar='SECONDS',
                    help='print the solver\'s iterations of a solve running longer than this (default 1 s)')
     p.add_argument('--execute', metavar='CONTROLLER', nargs='?', const='/nmpc_node',
-                   help='hand a successful plan to the running controller (default /nmpc_node) on its ~/plan '
-                        'topic: it follows the plan if it starts near the current state (track/tvlqr/open_loop modes)')
+                   help='plan from the robot\'s current state (unless --start) and hand a successful plan to the '
+                        'running controller (default /nmpc_node) on its ~/plan topic; prints whether it follows it '
+                        '(track/tvlqr/open_loop modes; it must start near the current state)')
     p.set_defaults(run=run)
 
 
@@ -65,6 +66,13 @@ def run(args) -> int:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
         return 1
     model = problems.model_of(cfg)
+    if args.execute and args.start is None:  # a plan to follow starts where the robot is
+        from . import service_call
+        try:
+            request['start'] = service_call.current_state(model, args.wait).tolist()
+        except TimeoutError as e:
+            print(e, file=sys.stderr)
+            return 1
     if args.service:
         from . import service_call
         try:
@@ -87,11 +95,13 @@ def run(args) -> int:
     if args.execute and result['success']:
         from . import service_call
         try:
-            service_call.execute(args.execute, model.joint_names, result, args.wait)
+            accepted, verdict = service_call.execute(args.execute, model.joint_names, result, args.wait)
         except TimeoutError as e:
             print(e, file=sys.stderr)
             return 1
-        print(f'handed to {args.execute}/plan')
+        print(f'{args.execute}: {verdict}', file=sys.stdout if accepted else sys.stderr)
+        if not accepted:
+            return 1
     if args.json:
         with open(args.json, 'w') as f:
             json.dump({k: result[k] for k in JSON_KEYS}, f, indent=1)

@@ -51,22 +51,56 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     return out
 
 
+def current_state(model, wait: float) -> np.ndarray:
+    """The robot's state (nx,) from the next message on its state topic (/joint_states, or /odom for a
+    mobile base); raises TimeoutError if none arrives within ``wait`` s."""
+    from ..nodes import robot_io
+    io = robot_io.for_model(model)
+    rclpy.init()
+    node = cli_node('state')
+    got = []
+    try:
+        node.create_subscription(io.state_type, io.state_topic, got.append, 10)
+        deadline = time.monotonic() + wait
+        while not got and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if not got:
+        raise TimeoutError(f'no {io.state_topic} within {wait} s to plan from (is the simulator running?)')
+    return io.state(got[0])[1]
+
+
 def execute(controller: str, joint_names, result: dict, wait: float):
     """Publish the plan in ``result`` (t, x, u; dense when there) on ``controller``/plan, once the
-    controller subscribes (within ``wait`` s; raises TimeoutError otherwise)."""
+    controller subscribes, and return (followed, the controller's verdict from /diagnostics). Raises
+    TimeoutError if the controller does not subscribe, or says nothing, within ``wait`` s."""
+    from diagnostic_msgs.msg import DiagnosticArray
     t, x, u = result['dense'] if result.get('dense') is not None else (result['t'], result['x'], result['u'])
+    name = controller.strip('/').split('/')[-1]
     rclpy.init()
     node = cli_node('execute')
+    verdicts = []
+
+    def on_diagnostics(msg):
+        verdicts.extend(s.message for s in msg.status if s.name == f'{name}: control' and
+                        s.message.startswith(('following a plan', 'rejected plan')))
     try:
         pub = node.create_publisher(JointTrajectory, f'{controller.rstrip("/")}/plan', 10)
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
         deadline = time.monotonic() + wait
         while pub.get_subscription_count() == 0:
             if time.monotonic() > deadline:
                 raise TimeoutError(f'{controller} does not subscribe to {controller}/plan (is it running in a '
                                    'plan mode?)')
-            time.sleep(0.05)
+            rclpy.spin_once(node, timeout_sec=0.05)
         pub.publish(trajectory_msg(joint_names, np.asarray(t), np.asarray(x), np.asarray(u)))
-        time.sleep(0.2)  # let the reliable writer deliver before the node goes
+        while not verdicts and time.monotonic() < deadline + wait:
+            rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    if not verdicts:
+        raise TimeoutError(f'{controller} said nothing about the plan within {wait} s')
+    return verdicts[0].startswith('following'), verdicts[0]

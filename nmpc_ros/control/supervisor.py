@@ -101,6 +101,9 @@ class ControlLoop:
         x_ref = np.asarray(x_ref, float).reshape(-1)
         if x_ref.size != self.model.nx or not np.all(np.isfinite(x_ref)):
             raise ValueError(f'a setpoint needs {self.model.nx} finite values ({", ".join(self.model.state_names)})')
+        problem = settings.outside_bounds(self.model, x_ref, self.v['x_lb'], self.v['x_ub'])
+        if problem:
+            raise ValueError(problem)
         self.setpoint = Setpoint(x_ref, self.setpoint.u_ref)
 
     def set_iteration_limit(self, key: str, value, done=None):

@@ -35,9 +35,11 @@ class ConfiguredNode(Node):
                 continue
             if name not in self.live:
                 live = ', '.join(sorted(self.live)) or 'none'
+                known = name in self.schema or any(name.startswith(g + '.') for g, p in self.schema.items()
+                                                   if p.kind == 'dict')
                 return SetParametersResult(successful=False, reason=(
-                    f'{name} is read-only while {self.get_name()} runs (set it at start-up); '
-                    f'parameters that can change live: {live}'))
+                    f'{name} is read-only while {self.get_name()} runs (set it at start-up)' if known else
+                    f'{name}: no such parameter of {self.get_name()}') + f'; parameters that can change live: {live}')
             value = change.value
             value = list(value) if hasattr(value, 'tolist') or isinstance(value, tuple) else value
             try:  # a member of a group parameter (solver_options.*) is checked by its handler
@@ -51,5 +53,5 @@ class ConfiguredNode(Node):
                 if name in self.schema:
                     self.p[name] = value
         except ValueError as e:
-            return SetParametersResult(successful=False, reason=f'{name}: {e}')
+            return SetParametersResult(successful=False, reason=str(e) if str(e).startswith(name) else f'{name}: {e}')
         return SetParametersResult(successful=True)

@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -165,12 +166,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.loop.set_iteration_limit(key, value, done)
 
     def on_setpoint(self, msg: JointState):
+        """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it)."""
         try:
             x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
-            self.loop.set_setpoint(x)
         except ValueError as e:
             return self.get_logger().warn(f'rejected setpoint: {e}', throttle_duration_sec=1.0)
-        self.p['setpoint'] = x.tolist()
+        result = self.set_parameters([Parameter('setpoint', Parameter.Type.DOUBLE_ARRAY, x.tolist())])[0]
+        if not result.successful:
+            return self.get_logger().warn(f'rejected setpoint: {result.reason}', throttle_duration_sec=1.0)
         self.get_logger().info(f'new setpoint {np.round(x, 4).tolist()}')
 
     def on_replan(self, request, response):
@@ -189,7 +192,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         except ValueError as e:
             return self._reject_plan(str(e))
         when = 'the next state on' if start is None else f't = {start:.3f} s'
-        self.get_logger().info(f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s from {when}')
+        message = f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s from {when}'
+        self._publish_diag('OK', message, {})
+        self.get_logger().info(message)
 
     def _reject_plan(self, why: str):
         self._publish_diag('ERROR', f'rejected plan: {why}', {})

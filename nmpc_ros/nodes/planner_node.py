@@ -101,4 +101,9 @@ class PlannerNode(ConfiguredNode):
                                           stamp=self.get_clock().now().to_msg()))
 
 
+    def close(self):
+        """The action server first: destroyed with the node, its pending futures complain at exit."""
+        self.action.destroy()
+
+
 main = main_for(PlannerNode, threads=2)

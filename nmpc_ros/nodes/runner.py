@@ -8,6 +8,7 @@ sees it and stops the node in order: its threads (``close``), the executor, the 
 import signal
 import sys
 import threading
+import traceback
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
@@ -22,7 +23,8 @@ def run(make_node, args=None, threads: int = 1) -> int:
     threads > 1 spins a MultiThreadedExecutor (for nodes whose long callbacks must not block the rest;
     give those callbacks a reentrant group: a blocked mutually exclusive one makes that executor spin hot).
     A ValueError (ParameterError included) or FileNotFoundError while building the node is a refused
-    start-up: its message goes to stderr and the exit code is 2.
+    start-up: its message goes to stderr and the exit code is 2. A callback that raises while the node
+    runs (ours, or rclpy's, e.g. an invalid lifecycle transition) is logged as ERROR; the node runs on.
     """
     stop = threading.Event()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -38,7 +40,12 @@ def run(make_node, args=None, threads: int = 1) -> int:
     executor.add_node(node)
     try:
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+            try:
+                executor.spin_once(timeout_sec=SIGNAL_POLL_S)
+            except (ExternalShutdownException, KeyboardInterrupt):
+                raise
+            except Exception:  # a callback that raised (ours, or rclpy's own: an invalid lifecycle transition)
+                node.get_logger().error(f'a callback failed; the node keeps running:\n{traceback.format_exc()}')
     except ExternalShutdownException:
         pass
     finally:
