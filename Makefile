@@ -8,7 +8,11 @@ ROBOT   ?= cartpole
 MODE    ?=           # empty: the robot's configured mode (cart-pole: setpoint, diffdrive: track)
 DURATION ?= $(if $(filter diffdrive,$(ROBOT)),26,15)   # the diff-drive's figure-eight takes 20 s
 
-export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+# DDS on loopback only (config/dds/loopback.xml, see README "Security"); a FASTRTPS_DEFAULT_PROFILES_FILE of
+# your own (empty: Fast DDS's builtin transports) wins. With the profile the discovery range must not be
+# LOCALHOST (the rmw would add a transport on every interface).
+export FASTRTPS_DEFAULT_PROFILES_FILE ?= $(abspath config/dds/loopback.xml)
+export ROS_AUTOMATIC_DISCOVERY_RANGE := $(if $(FASTRTPS_DEFAULT_PROFILES_FILE),SYSTEM_DEFAULT,LOCALHOST)
 export AMENT_PREFIX_PATH := $(PREFIX)
 # The CLI and the nodes read the checkout's config/ (edits apply at once, no reinstall).
 export NMPC_ROS_CONFIG := $(abspath config)

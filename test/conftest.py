@@ -31,12 +31,17 @@ def claim_domain_id() -> int:
 
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
 os.environ['ROS_DOMAIN_ID'] = str(claim_domain_id())
 os.environ['AMENT_PREFIX_PATH'] = sys.prefix
 os.environ['PYTHONUNBUFFERED'] = '1'
 os.environ.setdefault('MUJOCO_GL', 'egl')  # off-screen rendering, chosen when mujoco is imported
 
 import pytest  # noqa: E402
+
+from nmpc_ros import dds  # noqa: E402  (the installed package; imports no ROS)
+
+dds.apply(os.environ)  # every test process and child on the loopback-only profile (config/dds)
 
 import rosproc  # noqa: E402  (imports rclpy, so only after the environment is set)
 

@@ -6,7 +6,11 @@ import sys
 if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a display: EGL, chosen before
     os.environ.setdefault('MUJOCO_GL', 'egl')  # mujoco is first imported
 
-from rclpy.executors import ExternalShutdownException
+from .. import dds  # noqa: E402
+
+dds.apply(os.environ)  # loopback-only DDS for this process and the nodes it starts, before rclpy loads
+
+from rclpy.executors import ExternalShutdownException  # noqa: E402
 
 from . import echo, launch, lqr_tree, plan, prepare, roa, topics
 

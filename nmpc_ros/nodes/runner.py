@@ -5,6 +5,7 @@ publishes then fail), and raising KeyboardInterrupt from a handler can land insi
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
 sees it and stops the node in order: its threads (``close``), the executor, the node, the context.
 """
+import os
 import signal
 import sys
 import threading
@@ -12,6 +13,8 @@ import threading
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from .. import dds
 
 SIGNAL_POLL_S = 0.1
 
@@ -25,6 +28,7 @@ def run(make_node, args=None, threads: int = 1) -> int:
     start-up: its message goes to stderr and the exit code is 2.
     """
     stop = threading.Event()
+    dds.apply(os.environ)  # loopback-only DDS unless the user chose otherwise (nmpc_ros.dds)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
