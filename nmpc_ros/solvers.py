@@ -7,7 +7,10 @@ real-time-iteration scheme). Options come from configuration and are merged over
 With the option ``jit: true`` CasADi compiles the NLP's functions to machine code (several times faster
 to evaluate, but tens of seconds to compile). Such solvers are cached: saved with the compiled code
 embedded, keyed by the NLP, the options and the CasADi version, under $NMPC_ROS_CACHE (default
-~/.cache/nmpc_ros), and loaded in a fraction of a second next time.
+~/.cache/nmpc_ros), and loaded in a fraction of a second next time. Each entry has its SHA-256 beside it
+(``.sha256``, written when it is saved): an entry that does not match (truncated, corrupted, or saved
+without one) is rebuilt, never loaded. A cache folder that cannot be written is replaced, with a warning,
+by a private folder of this user's under the temporary directory.
 """
 import copy
 import fcntl
@@ -68,7 +71,45 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
 
 
 def cache_dir() -> Path:
+    """The configured cache folder ($NMPC_ROS_CACHE, default ~/.cache/nmpc_ros)."""
     return Path(os.environ.get('NMPC_ROS_CACHE') or Path.home() / '.cache' / 'nmpc_ros')
+
+
+def writable_cache_dir() -> Path:
+    """cache_dir() if this process can create files in it, else (with a warning on stderr) a private
+    fallback: ``<tmp>/nmpc_ros-cache-<uid>``, mode 0700, owned by this user."""
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+        return folder
+    except OSError as e:
+        why = e
+    fallback = Path(tempfile.gettempdir()) / f'nmpc_ros-cache-{os.getuid()}'
+    fallback.mkdir(mode=0o700, exist_ok=True)
+    st = fallback.lstat()
+    if fallback.is_symlink() or st.st_uid != os.getuid() or st.st_mode & 0o077:
+        fallback = Path(tempfile.mkdtemp(prefix='nmpc_ros-cache-'))  # someone else's: one of our own
+    print(f'[nmpc_ros] warning: the JIT cache {folder} is not writable ({why}); using {fallback}',
+          file=sys.stderr, flush=True)
+    return fallback
+
+
+def digest(path: Path) -> str:
+    """SHA-256 (hex) of the file ``path``."""
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def intact(path: Path) -> bool:
+    """True if the cache entry ``path`` matches the checksum saved beside it."""
+    try:
+        return path.with_suffix('.sha256').read_text().strip() == digest(path)
+    except FileNotFoundError:
+        return False
 
 
 def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
@@ -82,13 +123,16 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
     """
     signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
     key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
-    path = cache_dir() / f'{name}_{key[:20]}.casadi'
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = writable_cache_dir() / f'{name}_{key[:20]}.casadi'
     with open(path.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
+        if path.is_file() and not intact(path):
+            print(f'[nmpc_ros] warning: cache entry {path} does not match its checksum (truncated or corrupted): '
+                  'rebuilding it', file=sys.stderr, flush=True)
+            path.unlink()
         if not path.is_file():
             _compile(name, solver, nlp, opts, path)
-    return ca.Function.load(str(path))
+        return ca.Function.load(str(path))
 
 
 def _compile(name, solver, nlp, opts, path: Path):
@@ -111,6 +155,9 @@ def _compile(name, solver, nlp, opts, path: Path):
                                                              'jit_options': {'directory': f'{lib}{os.sep}'}}))
         partial = build / path.name
         function.save(str(partial))
+        partial_sum = partial.with_suffix('.sha256')
+        partial_sum.write_text(digest(partial) + '\n')
+        os.replace(partial_sum, path.with_suffix('.sha256'))
         os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
     finally:
         done.set()

@@ -2,6 +2,7 @@
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import casadi as ca
@@ -51,6 +52,7 @@ def test_jit_solvers_are_compiled_once_then_loaded_from_the_cache(tmp_path, monk
 
 COMPILE = '''
 import sys
+import tempfile
 sys.path.insert(0, {test!r})
 from cases import block_move
 from nmpc_ros import transcription
@@ -92,3 +94,54 @@ def test_weights_are_parameters_not_constants_of_the_nlp():
         signatures.append(ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize())
         assert ocp.weights.get('Q') == pytest.approx(Q)
     assert signatures[0] == signatures[1]
+
+
+def block_move_jit():
+    """A solve() of the small block-move problem with a jit solver (a few seconds to compile at -O0)."""
+    ocp, case, _ = block_move()
+    jit = {'jit': True, 'compiler': 'shell', 'jit_options': {'flags': ['-O0']}}
+
+    def solve():
+        s = OCPSolver(transcription.create('multiple_shooting', ocp, 6), 'ipopt', jit)
+        return s.solve(case['x0'], T=case['T'], goal_lb=case['goal'], goal_ub=case['goal'])
+    return solve
+
+
+@pytest.mark.parametrize('damage', ['truncate', 'flip', 'no checksum'])
+def test_a_damaged_cache_entry_is_rebuilt_not_loaded(tmp_path, monkeypatch, capfd, damage):
+    """Issue 14: an entry that does not match the checksum saved beside it is rebuilt (and then loads)."""
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    solve = block_move_jit()
+    first = solve()
+    entry, = tmp_path.glob('*.casadi')
+    assert solvers.intact(entry)
+    data = entry.read_bytes()
+    if damage == 'truncate':
+        entry.write_bytes(data[:len(data) // 2])
+    elif damage == 'flip':
+        entry.write_bytes(data[:100] + bytes([data[100] ^ 0xFF]) + data[101:])
+    else:
+        entry.with_suffix('.sha256').unlink()
+    capfd.readouterr()
+    again = solve()
+    said = capfd.readouterr().err
+    assert 'does not match its checksum' in said and '[nmpc_ros] compiling' in said, said
+    assert solvers.intact(entry) and again.success and again.cost == pytest.approx(first.cost, rel=1e-9)
+
+
+def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monkeypatch, capfd):
+    """Issue 14: a cache folder that cannot be created or written (here under a regular file, which also
+    stops root) is replaced by <tmp>/nmpc_ros-cache-<uid> (mode 0700), with a warning naming both."""
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(blocker / 'cache'))
+    monkeypatch.setenv('TMPDIR', str(tmp_path / 'tmp'))
+    (tmp_path / 'tmp').mkdir()
+    monkeypatch.setattr(tempfile, 'tempdir', None)  # re-read TMPDIR
+    monkeypatch.chdir(tmp_path)
+    assert block_move_jit()().success
+    said = capfd.readouterr().err
+    fallback = tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
+    assert f'the JIT cache {blocker / "cache"} is not writable' in said and str(fallback) in said, said
+    assert len(list(fallback.glob('*.casadi'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700

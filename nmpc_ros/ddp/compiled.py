@@ -14,7 +14,7 @@ import tempfile
 import casadi as ca
 import numpy as np
 
-from ..solvers import cache_dir
+from ..solvers import writable_cache_dir
 
 FLAGS = ('-O2', '-shared', '-fPIC')
 
@@ -28,7 +28,7 @@ def _dense(function: ca.Function) -> ca.Function:
 def _library(function: ca.Function):
     key = hashlib.sha256((function.serialize() + ca.__version__ + ' '.join(FLAGS)).encode()).hexdigest()[:20]
     name = function.name()
-    path = cache_dir() / f'ddp_{name}_{key}.so'
+    path = writable_cache_dir() / f'ddp_{name}_{key}.so'
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=path.parent) as work:
