@@ -33,6 +33,8 @@ def add_parser(sub):
     p.add_argument('--service-name', default='/planner_node/plan_trajectory',
                    help='with --service: the planner\'s action (the service\'s twin) to ask; it reports progress')
     p.add_argument('--wait', type=float, default=10.0, help='with --service: how long to wait for it [s]')
+    p.add_argument('--timeout', type=float, default=600.0,
+                   help='with --service: give up when no answer comes within this long [s] (default 600)')
     p.add_argument('--progress', type=float, default=1.0, metavar='SECONDS',
                    help='print the solver\'s iterations of a solve running longer than this (default 1 s)')
     p.add_argument('--execute', metavar='CONTROLLER', nargs='?', const='/nmpc_node',
@@ -61,6 +63,9 @@ def run(args) -> int:
                    method=args.method or cfg['method'], horizon=args.horizon,
                    free_final_time=True if args.free_time else None, robot=args.robot)
     dense = DENSE_PLOT if args.plot or args.execute else 0
+    if not args.timeout > 0:
+        print(f'invalid option: --timeout: must be > 0 s, got {args.timeout}', file=sys.stderr)
+        return 1
     if args.horizon is not None and not args.horizon > 0:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
         return 1
@@ -68,7 +73,8 @@ def run(args) -> int:
     if args.service:
         from . import service_call
         try:
-            result = service_call.plan(args.service_name, request, dense, args.wait, progress(args.progress))
+            result = service_call.plan(args.service_name, request, dense, args.wait, progress(args.progress),
+                                         args.timeout)
         except TimeoutError as e:
             print(e, file=sys.stderr)
             return 1

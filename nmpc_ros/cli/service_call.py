@@ -10,14 +10,15 @@ from ..nodes.messages import trajectory_arrays, trajectory_msg
 from .graph import cli_node
 
 
-def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None) -> dict:
+def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None, timeout: float = 600.0) -> dict:
     """The planner's answer to ``request`` (start, goal: None = the node's default; horizon None = the
     node's; free_final_time None = the node's choice; knots, method, robot) as a dict with success,
     message, t, x, u, cost, solve_time_s, iterations, dense (t empty when the planner refused).
 
     Asked through planner_node's action ``name`` (the service's twin), so that ``listener(iteration,
     objective, violation, elapsed)`` hears its progress. Raises TimeoutError if it is not there within
-    ``wait`` s.
+    ``wait`` s, if it goes away before answering (a killed planner is noticed within the DDS lease, 4 s
+    with config/dds/loopback.xml), or if no answer comes within ``timeout`` s.
     """
     from nmpc_interfaces.action import PlanTrajectory
     from rclpy.action import ActionClient
@@ -34,9 +35,9 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
         f = (lambda m: listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
                                 m.feedback.elapsed)) if listener else None
         sent = client.send_goal_async(goal, feedback_callback=f)
-        rclpy.spin_until_future_complete(node, sent)
+        until_done(node, client, sent, name, timeout)
         result = sent.result().get_result_async()
-        rclpy.spin_until_future_complete(node, result)
+        until_done(node, client, result, name, timeout)
         res = result.result().result
     finally:
         node.destroy_node()
@@ -49,6 +50,18 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     if res.dense_trajectory.points:
         out['dense'] = trajectory_arrays(res.dense_trajectory)
     return out
+
+
+def until_done(node, client, future, name: str, timeout: float):
+    """Spin ``node`` until ``future`` is done; TimeoutError if the action server ``name`` goes away or
+    ``timeout`` s pass first."""
+    deadline = time.monotonic() + timeout
+    while not future.done():
+        rclpy.spin_once(node, timeout_sec=0.1)
+        if not future.done() and not client.server_is_ready():
+            raise TimeoutError(f'{name} went away before answering (planner_node stopped or killed?)')
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'no answer from {name} within {timeout:g} s (--timeout)')
 
 
 def execute(controller: str, joint_names, result: dict, wait: float):

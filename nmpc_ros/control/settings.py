@@ -43,6 +43,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('plan_horizon', 'float', 2.0, 'final time of the start-up plan [s] (0 = free)', non_negative),
     Param('plan_goal', 'floats', [], 'goal of the start-up plan ([] = the planner\'s)'),
     Param('plan_retry', 'float', 2.0, 'seconds between start-up plan requests while none arrives', positive),
+    Param('plan_timeout', 'float', 20.0, 'a plan request unanswered this long [s] is given up (ERROR) and asked '
+          'again', positive),
     Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
     Param('autostart', 'bool', True, 'configure and activate at start (false: wait for a lifecycle manager, '
           'e.g. ros2 lifecycle set /nmpc_node configure, then activate)'),

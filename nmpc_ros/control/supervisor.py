@@ -132,6 +132,15 @@ class ControlLoop:
         if self.nmpc:
             self.nmpc.reset()
 
+    def restart(self):
+        """Forget everything tied to the old time line (the state's time went back: a restarted
+        simulator): the warm start, the fallback solution and, in the plan modes, the plan."""
+        self.fallback = None
+        if self.nmpc:
+            self.nmpc.reset()
+        if self.needs_plan:
+            self.plan, self.tvlqr = None, None
+
     def step(self, t: float, x, state_age: float, now: float) -> Command:
         """The command for the state x (nx,) measured at time t [s], received ``state_age`` s ago
         (x None: no valid state yet); ``now`` [s] is the controller's clock (for the achieved rate)."""

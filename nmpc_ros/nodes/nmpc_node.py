@@ -5,20 +5,26 @@ loop (nmpc_ros.control.supervisor) and publishes /effort_controller/commands (/c
 base), ~/predicted_trajectory and /diagnostics. A control step runs when a state arrives at least one
 period (1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow
 fresh states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no
-state comes (the safe command, ERROR). A steady-clock watchdog keeps
-commanding the safe value if even the timer stops (e.g. /clock stopped with the simulator).
+state comes (the safe command, ERROR). A steady-clock watchdog on a thread of its own (not the executor's)
+keeps commanding the safe value if even the timer stops (/clock stopped with the simulator) or a step
+never returns (a stuck solve). A second publisher on the command topic (another controller) is reported
+on /diagnostics as ERROR.
+
+Test-only hook: with the environment variable NMPC_ROS_TEST_STALL_AFTER_STEPS=N, the N-th commanding
+control step blocks for ever (a solve that never returns), so that tests can prove the watchdog.
 
 What changes the robot's behaviour is only what is addressed to this node: in the plan modes the plan it
 asked the planner for itself (at start-up, and again on ~/replan), a plan handed to it on ~/plan, a
 setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
 clients ask the planner for are answers to them, never commands to this controller.
 """
+import os
+import threading
 import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
-from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -34,6 +40,8 @@ from .configured_node import DEPTH_1, ConfiguredNode
 from .markers import Markers
 from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
+
+STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding step blocks for ever
 
 class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
@@ -86,7 +94,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.last_step_wall = time.monotonic()
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
-        self.plan_requested_at = None
+        self.plan_requested_at, self.plan_future = None, None
+        self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
         self.pending_plan = None      # (t, x, u) received while holding: its clock starts with the commands
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
@@ -105,7 +114,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                      **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')}}
         self.create_timer(1.0 / p['rate'], self.on_timer)
         self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
-        self.create_timer(p['state_timeout'], self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.watchdog_stop = threading.Event()
+        self.watchdog = threading.Thread(target=self.watch, name='nmpc_watchdog', daemon=True)
+        self.watchdog.start()
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
 
@@ -120,6 +131,13 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.state_problem = f'rejected {self.io.state_topic}: {e}'
             self.get_logger().warn(self.state_problem, throttle_duration_sec=1.0)
             return
+        if stamp < self.last_step_stamp - self.loop.period:  # e.g. a restarted simulator, from t = 0
+            self.get_logger().warn(f'the state\'s time went back from {self.last_step_stamp:.3f} s to {stamp:.3f} s '
+                                   '(simulator restarted?): the loop starts over' +
+                                   (', with a new plan' if self.loop.needs_plan else ''))
+            self.loop.restart()
+            self.pending_plan, self.plan_requested_at = None, None
+            self.last_step_stamp = self.last_step_clock = -float('inf')
         self.state = (stamp, x, self.now())
         if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
             self.control_step()
@@ -182,9 +200,21 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.get_logger().error(f'rejected plan: {why}')
 
     def request_plan(self) -> bool:
-        """Ask the planner for a plan from the current state (at most once per plan_retry); its answer
-        is followed. Returns whether a request went out (else ``plan_problem`` says why)."""
+        """Ask the planner for a plan from the current state (at most once per plan_retry, one request at
+        a time); its answer is followed. A request the planner does not answer (it went away during the
+        solve, or plan_timeout passed) is given up and reported. Returns whether a request went out (else
+        ``plan_problem`` says why)."""
         now = time.monotonic()
+        if self.plan_future is not None and not self.plan_future.done():
+            gone = not self.plan_client.service_is_ready()
+            if not gone and now - self.plan_requested_at < self.p['plan_timeout']:
+                return False  # still solving
+            self.plan_client.remove_pending_request(self.plan_future)
+            self.plan_future = None
+            self.plan_problem = (f'planner lost: {self.p["plan_service"]} ' +
+                                 ('went away during the solve' if gone else
+                                  f'did not answer within plan_timeout {self.p["plan_timeout"]:g} s'))
+            self.get_logger().error(self.plan_problem)
         if self.state is None or (self.plan_requested_at and now - self.plan_requested_at < self.p['plan_retry']):
             return False
         self.plan_requested_at = now
@@ -196,7 +226,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         req = PlanTrajectory.Request(start=self.state[1].tolist(), goal=p['plan_goal'], horizon=p['plan_horizon'],
                                      knots=p['plan_knots'], method=p['plan_method'], dense_samples=p['plan_samples'],
                                      robot=p['robot'])
-        self.plan_client.call_async(req).add_done_callback(self.on_plan_response)
+        self.plan_future = self.plan_client.call_async(req)
+        self.plan_future.add_done_callback(self.on_plan_response)
         return True
 
     def on_plan_response(self, future):
@@ -224,6 +255,10 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         now = self.now()
         stamp, x, received = self.state if self.state else (now, None, now)
         holding = self.holding()
+        self.commanding_steps += not holding
+        if self.commanding_steps == self.stall_after and not holding:
+            self.get_logger().warn(f'{STALL_ENV}: this step blocks for ever (test hook)')
+            threading.Event().wait()
         if self.pending_plan is not None and not holding:
             self.follow(self.pending_plan, stamp)
             self.pending_plan = None
@@ -238,7 +273,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                                    self.plan_problem if waiting_plan else None) if q]
             if cmd.level in ('WAIT', 'ERROR') and reasons:
                 cmd.message += f' ({"; ".join(reasons)})'
-            if cmd.level == 'WAIT' and any(q.startswith(('rejected', 'planner refused')) for q in reasons):
+            if cmd.level == 'WAIT' and any(q.startswith(('rejected', 'planner refused', 'planner lost'))
+                                           for q in reasons):
                 cmd.level = 'ERROR'  # bad input or a refusal is a fault, start-up or not
         self.cmd_pub.publish(self.io.command(cmd.u, self.get_clock().now().to_msg()))
         if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
@@ -261,19 +297,38 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 self.get_logger().error(cmd.message)
         self.last_level, self.last_message = cmd.level, cmd.message
 
-    def on_watchdog(self):
-        if time.monotonic() - self.last_step_wall > self.p['state_timeout']:
-            self.cmd_pub.publish(self.io.command(self.loop.safe, self.get_clock().now().to_msg()))
-            self._publish_diag('ERROR', 'control loop stalled (no clock or timer): safe command', {})
+    def watch(self):
+        """The steady-clock watchdog (its own thread): every state_timeout s without a control step, the
+        safe command and ERROR. Runs whatever the executor does (a step blocked in a solve included)."""
+        period = self.p['state_timeout']
+        while not self.watchdog_stop.wait(period):
+            stalled = time.monotonic() - self.last_step_wall
+            if stalled > period:
+                self.cmd_pub.publish(self.io.command(self.loop.safe, self.get_clock().now().to_msg()))
+                why = f'control loop stalled for {stalled:.1f} s (clock stopped or a step not returning): safe command'
+                self._publish_diag('ERROR', why, {})
+                self.get_logger().error(why, throttle_duration_sec=1.0)
+
+    def close(self):
+        """Stop the watchdog thread (runner calls this before the node is destroyed)."""
+        if self.loop is not None:
+            self.watchdog_stop.set()
+            self.watchdog.join(2.0)
 
     def on_report(self):
         if self.last_level is None:
             return
         self._publish_diag(self.last_level, self.last_message, self.loop.report())
+        others = self.count_publishers(self.io.command_topic) - 1
+        if others > 0:  # two controllers on one robot
+            why = (f'{others} other publisher(s) on {self.io.command_topic}: another controller is commanding '
+                   f'this robot')
+            self._publish_diag('ERROR', why, {}, 'command topic')
+            self.get_logger().error(why, throttle_duration_sec=5.0)
 
-    def _publish_diag(self, level, message, values):
+    def _publish_diag(self, level, message, values, what='control'):
         values = dict(values, mode=self.p['mode'])
-        self.diag_pub.publish(diagnostics(f'{self.get_name()}: control', level, message, values,
+        self.diag_pub.publish(diagnostics(f'{self.get_name()}: {what}', level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
 

@@ -8,8 +8,13 @@ last plan) for display (RViz, ros2 topic echo); no controller follows that topic
 outcome goes to /diagnostics. The node spins two threads: a solve does not block its other callbacks
 (parameters, graph queries, cancel requests), and requests are solved one at a time in arrival order: a
 request arriving during a solve waits for it to finish.
+
+Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
+action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
 """
+import os
 import threading
+import time
 import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -24,6 +29,8 @@ from .configured_node import LATCHED, ConfiguredNode
 from .messages import diagnostics, trajectory_msg
 from .runner import main_for
 
+SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
+
 class PlannerNode(ConfiguredNode):
     def __init__(self):
         super().__init__('planner_node', planner.SCHEMA)
@@ -33,6 +40,7 @@ class PlannerNode(ConfiguredNode):
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.solving = threading.Lock()
+        self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
@@ -47,6 +55,7 @@ class PlannerNode(ConfiguredNode):
     def on_goal(self, goal):
         """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
         def feedback(iteration, objective, violation, elapsed):
+            time.sleep(self.slow)
             goal.publish_feedback(PlanTrajectoryAction.Feedback(
                 iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
             return goal.is_cancel_requested

@@ -1,0 +1,136 @@
+"""The fault matrix (README "Bad input"), each with real processes over DDS: a node killed and restarted,
+a solve that never returns, a planner killed during a solve, two controllers on one robot, two ROS
+domains on one machine. The test hooks NMPC_ROS_TEST_STALL_AFTER_STEPS (nmpc_node) and
+NMPC_ROS_TEST_SLOW_ITERATION_S (planner_node) are documented in those nodes."""
+import math
+import os
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+import conftest
+from rosproc import CARTPOLE_YAML, cli, node_argv, run
+
+COMMANDS, STATES = '/effort_controller/commands', '/joint_states'
+SIM_TIME = {'use_sim_time': 'true'}  # as nmpc-ros launch runs the controller beside the simulator
+
+
+def nmpc_argv(**params):
+    return node_argv('nmpc_node', CARTPOLE_YAML, {f'nmpc_node:{k}': v for k, v in params.items()})
+
+
+def upright(msg) -> bool:
+    theta = msg.position[list(msg.name).index('hinge')]
+    return abs(math.remainder(theta - math.pi, 2 * math.pi)) < 0.1
+
+
+def statuses(got, name='nmpc_node: control'):
+    return [s for _, d in got for s in d.status if s.name == name]
+
+
+def errors(got, words, name='nmpc_node: control'):
+    return [s for s in statuses(got, name) if s.level == b'\x02' and words in s.message]
+
+
+def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
+    """The steady-clock watchdog runs on its own thread: the 30th commanding step blocks for ever (test
+    hook), and the safe command (0 N) keeps coming every state_timeout with ERROR on /diagnostics."""
+    env = dict(os.environ, NMPC_ROS_TEST_STALL_AFTER_STEPS='30')
+    nmpc = spawn(nmpc_argv(), env=env)
+    pub = ros.publisher(JointState, STATES, timeout=30.0)
+    state = JointState(name=['slider', 'hinge'], position=[0.0, 0.3], velocity=[0.0, 0.0])
+    nmpc.wait_for_output('this step blocks for ever', timeout=30.0)
+    with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as diags:
+        ros.spin_for(2.0, every=lambda: pub.publish(state), period=0.01)
+    assert len(cmds) >= 5, len(cmds)   # 1/state_timeout = 5 per second
+    assert all(list(m.data) == [0.0] for _, m in cmds), [m.data for _, m in cmds]
+    assert errors(diags, 'control loop stalled'), [s.message for s in statuses(diags)]
+    assert nmpc.proc.poll() is None
+    nmpc.proc.kill()  # its executor is blocked for ever: Ctrl-C would only be seen after the step
+
+
+def test_a_second_publisher_on_the_command_topic_is_reported(ros, spawn):
+    spawn(nmpc_argv())
+    ros.messages(Float64MultiArray, COMMANDS, 1, timeout=30.0)
+    other = ros.node.create_publisher(Float64MultiArray, COMMANDS, 10)  # a second controller
+    try:
+        with ros.record(DiagnosticArray, '/diagnostics') as diags:
+            found = ros.spin_until(lambda: errors(diags, 'other publisher(s) on /effort_controller/commands',
+                                                  'nmpc_node: command topic'), 10.0)
+    finally:
+        ros.node.destroy_publisher(other)
+    assert found, [s.message for _, d in diags for s in d.status]
+
+
+def test_planner_killed_during_a_solve(ros, spawn):
+    """The CLI's action goal is being solved (slowed by the test hook) and the controller's request waits
+    behind it; the planner is killed (-9). The CLI fails with a message within the 4 s DDS lease, the
+    controller says why, keeps commanding 0 N and stays up."""
+    planner = spawn(node_argv('planner_node', CARTPOLE_YAML),
+                    env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='1.0'))
+    planner.wait_for_output('planning for cartpole', timeout=30.0)
+    caller = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
+    caller.wait_for_output('iteration 0', timeout=30.0)
+    nmpc = spawn(nmpc_argv(mode='track', startup_grace=0.0))
+    pub = ros.publisher(JointState, STATES, timeout=30.0)
+    state = JointState(name=['slider', 'hinge'], position=[0.0, 0.0], velocity=[0.0, 0.0])
+    ros.spin_for(3.0, every=lambda: pub.publish(state), period=0.01)  # its request is out, waiting
+    planner.proc.kill()
+    killed = time.monotonic()
+    with ros.record(Float64MultiArray, COMMANDS) as cmds:
+        ros.spin_until(lambda: caller.proc.poll() is not None and nmpc.has_output('planner lost'), 15.0,
+                       every=lambda: pub.publish(state), period=0.01)
+    assert caller.wait(1.0) == 1, caller.output
+    assert 'went away before answering' in caller.output and 'Traceback' not in caller.output, caller.output
+    assert time.monotonic() - killed < 15.0
+    nmpc.wait_for_output('planner lost: /planner_node/plan_trajectory went away during the solve', timeout=1.0)
+    assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
+    assert nmpc.proc.poll() is None
+
+
+def test_simulator_killed_and_restarted(ros, spawn):
+    """sim_node killed (-9) while the controller swings the pole up: /clock stops, the watchdog commands
+    0 N with ERROR; a new sim_node (from the hanging start) is swung up and balanced again."""
+    sim = spawn(node_argv('sim_node', CARTPOLE_YAML))
+    nmpc = spawn(nmpc_argv(**SIM_TIME))
+    ros.messages(Float64MultiArray, COMMANDS, 50, timeout=60.0, where=lambda m: m.data[0] != 0.0)
+    sim.proc.kill()
+    with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as diags:
+        ros.spin_for(2.0)
+    late = [m.data[0] for t, m in cmds if t > cmds[0][0] + 0.5]
+    assert late and all(u == 0.0 for u in late), late
+    assert errors(diags, 'control loop stalled'), [s.message for s in statuses(diags)]
+    spawn(node_argv('sim_node', CARTPOLE_YAML))
+    ros.messages(JointState, STATES, 50, timeout=30.0, where=upright)  # swung up again
+    assert nmpc.has_output('time went back'), nmpc.output
+
+
+def test_controller_killed_and_restarted(ros, spawn):
+    """nmpc_node killed (-9) while balancing: the simulator's command_timeout (0.5 s) zeroes the effort;
+    a new nmpc_node starts from the state it finds and balances the pole again."""
+    spawn(node_argv('sim_node', CARTPOLE_YAML))
+    nmpc = spawn(nmpc_argv(**SIM_TIME))
+    ros.messages(JointState, STATES, 100, timeout=60.0, where=upright)
+    nmpc.proc.kill()
+    ros.spin_for(1.0)
+    efforts = [m.effort[list(m.name).index('slider')] for m in ros.messages(JointState, STATES, 20)]
+    assert np.all(np.array(efforts) == 0.0), efforts
+    spawn(nmpc_argv(**SIM_TIME))
+    ros.messages(Float64MultiArray, COMMANDS, 1, timeout=30.0)
+    ros.messages(JointState, STATES, 100, timeout=30.0, where=upright)
+
+
+def test_two_domains_do_not_see_each_other(ros, spawn):
+    """A sim_node on another ROS_DOMAIN_ID publishes there and is invisible here."""
+    other = dict(os.environ, ROS_DOMAIN_ID=str(conftest.claim_domain_id()))
+    spawn(node_argv('sim_node', CARTPOLE_YAML), env=other)
+    there = run(cli('echo', STATES, '--count', 1, '--wait', 20), timeout=60.0, env=other)
+    assert there.returncode == 0 and 'hinge' in there.stdout, there.stdout + there.stderr
+    with ros.record(JointState, STATES) as here:
+        ros.spin_for(2.0)
+    assert not here
+    assert [i.node_name for i in ros.node.get_publishers_info_by_topic(STATES)
+            if i.node_name != ros.node.get_name()] == []  # (this process may hold a publisher of its own)
