@@ -10,6 +10,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 import conftest
 from rosproc import CARTPOLE_YAML, cli, node_argv, run
@@ -134,3 +135,22 @@ def test_two_domains_do_not_see_each_other(ros, spawn):
     assert not here
     assert [i.node_name for i in ros.node.get_publishers_info_by_topic(STATES)
             if i.node_name != ros.node.get_name()] == []  # (this process may hold a publisher of its own)
+
+
+def test_a_plan_that_starts_far_from_the_state_is_refused(ros, spawn):
+    """A restarted controller is not led off by a stale plan: one handed on ~/plan that starts 2 m from
+    the measured state is refused with the reason, and the command stays 0 N."""
+    nmpc = spawn(nmpc_argv(mode='track', startup_grace=0.0))
+    states = ros.publisher(JointState, STATES, timeout=30.0)
+    state = JointState(name=['slider', 'hinge'], position=[0.0, 0.0], velocity=[0.0, 0.0])
+    ros.spin_for(1.0, every=lambda: states.publish(state), period=0.01)
+    far = JointTrajectory(joint_names=['slider', 'hinge'], points=[
+        JointTrajectoryPoint(positions=[2.0, 0.0], velocities=[0.0, 0.0], effort=[0.0]),
+        JointTrajectoryPoint(positions=[2.0, 0.0], velocities=[0.0, 0.0], effort=[0.0])])
+    far.points[1].time_from_start.sec = 1
+    plans = ros.publisher(JointTrajectory, '/nmpc_node/plan', timeout=30.0)
+    with ros.record(Float64MultiArray, COMMANDS) as cmds:
+        plans.publish(far)
+        ros.spin_for(1.0, every=lambda: states.publish(state), period=0.01)
+    nmpc.wait_for_output('rejected plan: it starts 2 from the current state', timeout=1.0)
+    assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
