@@ -9,7 +9,8 @@ Figures printed: per node RSS at the first sample, the last and the max, and the
 last quarter of samples minus that of the first quarter; bound: RSS_BOUND_MB); deadline misses per
 sample window with their least-squares trend [misses/min per hour]; plan queries answered and their
 median answer time; the share of time the pole was upright; leaked processes and /dev/shm segments.
-Exit code 1 if a bound is broken (memory growth, a leak, a node gone, the pole fallen for good).
+Exit code 1 if a bound is broken (a node's memory growth, a leak, a node gone, a sample window with
+fewer than half the commands the controller's rate gives (a stalled loop), the pole fallen at the end).
 """
 import argparse
 import json
@@ -37,7 +38,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 BIN = Path(sys.executable).parent
-RSS_BOUND_MB = 50.0      # largest accepted growth of a node's resident memory over the run
+RSS_BOUND_MB = 50.0      # largest accepted growth of a node's resident memory over the run (not the launcher's:
+                         # it keeps the whole run's record for its summary, so it grows with the duration)
+RATE_HZ = 50.0           # the cart-pole controller's rate; a sample with under half of it is a stall
 PUSH_EVERY_S, PLAN_EVERY_S, PUSH_N = 10.0, 5.0, 15.0
 SHM = Path('/dev/shm')
 
@@ -190,7 +193,7 @@ def main() -> int:
         growth = float(np.median(series[-q:]) - np.median(series[:q]))
         figures[f'rss_{name}'] = {'first_mb': round(series[0], 1), 'last_mb': round(series[-1], 1),
                                   'max_mb': round(max(series), 1), 'growth_mb': round(growth, 1)}
-        ok &= growth < RSS_BOUND_MB
+        ok &= growth < RSS_BOUND_MB or name == 'nmpc-ros'
     per_min = [s['misses'] * 60.0 / args.sample for s in samples]
     figures['deadline_misses'] = {'total': int(sum(s['misses'] for s in samples)),
                                   'per_min_first_quarter': round(float(np.mean(per_min[:q])), 2),
@@ -201,8 +204,9 @@ def main() -> int:
     figures['plans']['median_answer_s'] = round(float(np.median(plans['times'])), 3) if plans['times'] else None
     figures['upright_share'] = round(float(np.mean([s['upright'] for s in samples])), 4)
     figures['commands_per_s'] = round(float(np.mean([s['commands'] for s in samples])) / args.sample, 1)
+    figures['stalled_samples'] = sum(s['commands'] < 0.5 * RATE_HZ * args.sample for s in samples)
     figures['load_average_mean'] = round(float(np.mean([s['load'] for s in samples])), 2)
-    ok &= not left and not leaked_shm and code == 0 and samples[-1]['upright'] > 0.5
+    ok &= not left and not leaked_shm and code == 0 and samples[-1]['upright'] > 0.5 and not figures['stalled_samples']
     print(json.dumps(figures, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps({'samples': samples, 'figures': figures}, indent=1))

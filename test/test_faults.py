@@ -38,15 +38,16 @@ def errors(got, words, name='nmpc_node: control'):
 
 def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
     """The steady-clock watchdog runs on its own thread: the 30th commanding step blocks for ever (test
-    hook), and the safe command (0 N) keeps coming every state_timeout with ERROR on /diagnostics."""
+    hook), and once it has run for 1 s (STUCK_STEP_S) the safe command (0 N) comes every state_timeout
+    with ERROR on /diagnostics."""
     env = dict(os.environ, NMPC_ROS_TEST_STALL_AFTER_STEPS='30')
     nmpc = spawn(nmpc_argv(), env=env)
     pub = ros.publisher(JointState, STATES, timeout=30.0)
     state = JointState(name=['slider', 'hinge'], position=[0.0, 0.3], velocity=[0.0, 0.0])
     nmpc.wait_for_output('this step blocks for ever', timeout=30.0)
     with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as diags:
-        ros.spin_for(2.0, every=lambda: pub.publish(state), period=0.01)
-    assert len(cmds) >= 5, len(cmds)   # 1/state_timeout = 5 per second
+        ros.spin_for(3.0, every=lambda: pub.publish(state), period=0.01)
+    assert len(cmds) >= 5, len(cmds)   # 1/state_timeout = 5 per second, after the first second
     assert all(list(m.data) == [0.0] for _, m in cmds), [m.data for _, m in cmds]
     assert errors(diags, 'control loop stalled'), [s.message for s in statuses(diags)]
     assert nmpc.proc.poll() is None

@@ -43,6 +43,15 @@ def cartpole(ros):
         yield {'sim': sim, 'planner': plan, 'nmpc': nmpc}
 
 
+@pytest.fixture(scope='module')
+def rival(ros, cartpole):
+    """A second publisher on the command topic for this module only (later tests count publishers)."""
+    pub = ros.node.create_publisher(Float64MultiArray, COMMANDS, 10)
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    yield pub
+    ros.node.destroy_publisher(pub)
+
+
 def commanded(cmds):
     u = np.array([list(m.data) for _, m in cmds])
     return u.size == 0 or (np.all(np.isfinite(u)) and np.max(np.abs(u)) <= U_MAX)
@@ -80,10 +89,10 @@ def test_fuzzed_plans_never_give_a_bad_command(ros, cartpole, names, points):
 
 @FUZZ
 @given(data=st.lists(FLOATS, max_size=4), force=st.tuples(FLOATS, FLOATS, FLOATS), frame=st.sampled_from(['', 'world', 'x']))
-def test_fuzzed_commands_and_pushes_keep_the_simulator_sane(ros, cartpole, data, force, frame):
+def test_fuzzed_commands_and_pushes_keep_the_simulator_sane(ros, cartpole, rival, data, force, frame):
     """Our own commands and pushes go to sim_node: it keeps publishing finite states, efforts within
     its ctrlrange, and the controller's commands stay within the limits meanwhile."""
-    cmd_pub, push_pub = ros.publisher(Float64MultiArray, COMMANDS), ros.publisher(WrenchStamped, '/sim_node/push')
+    cmd_pub, push_pub = rival, ros.publisher(WrenchStamped, '/sim_node/push')
     push = WrenchStamped()
     push.header.frame_id = frame
     push.wrench.force.x, push.wrench.force.y, push.wrench.force.z = force

@@ -42,6 +42,7 @@ from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
 STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding step blocks for ever
+STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
 
 class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
@@ -91,7 +92,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
-        self.last_step_wall = time.monotonic()
+        self.last_step_wall, self.step_started = time.monotonic(), None
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
@@ -251,7 +252,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def control_step(self):
         """One period of the loop on the latest state; publishes the command (and the horizon)."""
-        started = time.perf_counter()
+        started, self.step_started = time.perf_counter(), time.monotonic()
         now = self.now()
         stamp, x, received = self.state if self.state else (now, None, now)
         holding = self.holding()
@@ -285,7 +286,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.marker_pub.publish(self.markers.msg(time_msg(stamp), cmd.prediction[1], plan_x))
         if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
-        self.last_step_wall, self.last_step_clock = time.monotonic(), now
+        self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
         self.last_step_stamp = stamp if x is not None else self.last_step_stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
@@ -298,14 +299,17 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.last_level, self.last_message = cmd.level, cmd.message
 
     def watch(self):
-        """The steady-clock watchdog (its own thread): every state_timeout s without a control step, the
-        safe command and ERROR. Runs whatever the executor does (a step blocked in a solve included)."""
+        """The steady-clock watchdog (its own thread): every state_timeout s without a control step, or
+        while a step has run for more than STUCK_STEP_S (a solve not returning), the safe command and
+        ERROR. Runs whatever the executor does. (A slow step under that limit is not cut in on: its
+        command follows, and the simulator holds the previous one meanwhile.)"""
         period = self.p['state_timeout']
         while not self.watchdog_stop.wait(period):
-            stalled = time.monotonic() - self.last_step_wall
-            if stalled > period:
+            now, step_started = time.monotonic(), self.step_started
+            stalled = now - self.last_step_wall
+            if (now - step_started > STUCK_STEP_S) if step_started is not None else stalled > period:
                 self.cmd_pub.publish(self.io.command(self.loop.safe, self.get_clock().now().to_msg()))
-                why = f'control loop stalled for {stalled:.1f} s (clock stopped or a step not returning): safe command'
+                why = f'control loop stalled for {stalled:.1f} s (clock stopped, or a step running for longer than {STUCK_STEP_S:g} s): safe command'
                 self._publish_diag('ERROR', why, {})
                 self.get_logger().error(why, throttle_duration_sec=1.0)
 
