@@ -3,7 +3,7 @@ through ``nmpc-ros launch``) for a long time beside a CPU-heavy background load,
 asked for a plan every 5 s. Samples every node's resident memory and the controller's deadline misses over
 time, and after the stop checks that no node process and no Fast DDS shared-memory segment is left.
 
-    python bench/soak.py [--duration 1800] [--load 2] [--sample 10] [--json FILE]
+    python bench/soak.py [--duration 1800] [--load 2] [--sample 10] [--json FILE] [--set NODE.PARAM=VALUE]
 
 Figures printed: per node RSS at the first sample, the last and the max, and the growth (median of the
 last quarter of samples minus that of the first quarter; bound: RSS_BOUND_MB); deadline misses per
@@ -99,13 +99,16 @@ def main() -> int:
     ap.add_argument('--load', type=int, default=2, help='busy-loop background processes (default 2)')
     ap.add_argument('--sample', type=float, default=10.0, help='sampling period [s] (default 10)')
     ap.add_argument('--json', help='also write every sample and the figures as JSON')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                    help='passed on to nmpc-ros launch (e.g. nmpc_node.solver=ipopt; repeatable)')
     args = ap.parse_args()
 
     shm_before = set(os.listdir(SHM))
     load = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(args.load)]
     log = open(Path(os.environ.get('TMPDIR', '/tmp')) / f'soak_{os.getpid()}.log', 'w')
     launch = subprocess.Popen([str(BIN / 'nmpc-ros'), 'launch', '--robot', 'cartpole', '--out',
-                               str(Path(log.name).parent)], stdout=log, stderr=subprocess.STDOUT)
+                               str(Path(log.name).parent), *[f'--set={v}' for v in args.set]],
+                              stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node(f'soak_{os.getpid()}')
     got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0}
