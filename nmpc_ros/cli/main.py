@@ -8,7 +8,11 @@ if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a di
 if not os.environ.get('AMENT_PREFIX_PATH'):  # the ament index of this installation (message definitions
     os.environ['AMENT_PREFIX_PATH'] = sys.prefix  # for bags, share/ files) when the shell has none
 
-from rclpy.executors import ExternalShutdownException
+from .. import dds  # noqa: E402
+
+dds.apply(os.environ)  # loopback-only DDS for this process and the nodes it starts, before rclpy loads
+
+from rclpy.executors import ExternalShutdownException  # noqa: E402
 
 from . import codegen, echo, launch, lqr_tree, plan, prepare, roa, topics
 
