@@ -24,7 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
-import nmpc_node_rate  # noqa: E402,F401  (claims a private ROS domain, sets the ROS environment)
+import nmpc_node_rate  # noqa: E402,F401  (imported for its side effect: a private ROS domain, the ROS environment)
 from nmpc_ros import dds  # noqa: E402
 
 dds.apply(os.environ)  # before rclpy: loopback only, like the nodes

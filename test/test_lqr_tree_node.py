@@ -58,7 +58,12 @@ def test_lqr_tree_mode_swings_up_and_holds(ros, tmp_path, tree_file, name, recor
 
 
 def test_outside_every_funnel_warns_and_falls_back_to_nmpc(ros, spawn, tree_file):
-    spawn(node_argv('nmpc_node', PENDULUM_YAML, {'nmpc_node:mode': 'lqr_tree', 'nmpc_node:tree_file': str(tree_file)}))
+    # The fallback NMPC from a fast spin: a longer horizon and more iterations than the swing-up's config.
+    spawn(node_argv('nmpc_node', PENDULUM_YAML, {'nmpc_node:mode': 'lqr_tree', 'nmpc_node:tree_file': str(tree_file),
+                                                 'nmpc_node:solver': 'fatrop', 'nmpc_node:horizon_steps': 60,
+                                                 'nmpc_node:dt': 0.05, 'nmpc_node:Q': '[10.0, 1.0]',
+                                                 'nmpc_node:Qf': '[100.0, 10.0]',
+                                                 'nmpc_node:solver_options.fatrop.fatrop.max_iter': 200}))
     ros.messages(Float64MultiArray, COMMANDS, 1, timeout=30.0)
     pub = ros.publisher(JointState, '/joint_states')
     tree = Tree.load(tree_file)
