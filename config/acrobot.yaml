@@ -27,7 +27,7 @@ planner_node:
 # in the horizon), Q on the error to upright, terminal 10 Q. track and tvlqr follow the planner's swing-up.
 nmpc_node:
   ros__parameters:
-    mode: setpoint
+    mode: tvlqr             # NMPC (--mode setpoint) swings it up in the core, but its 60-knot solves (~16-20 ms here) miss 50 Hz over DDS
     rate: 50.0
     horizon_steps: 60
     dt: 0.05

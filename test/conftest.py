@@ -54,6 +54,13 @@ def ros():
     client.close()
 
 
+@pytest.fixture(autouse=True, scope='module')
+def _fresh_publishers(ros):
+    """After each test module, the session client's publishers go (see RosClient.drop_publishers)."""
+    yield
+    ros.drop_publishers()
+
+
 @pytest.fixture
 def spawn():
     """Start child processes (rosproc.Process arguments); at teardown those still running are stopped, with

@@ -252,6 +252,13 @@ class RosClient:
         assert len(got) >= count, f'{len(got)} of {count} messages on {topic} within {timeout} s'
         return [m for _, m in got[:count]]
 
+    def drop_publishers(self):
+        """Destroy the publishers ``publisher`` made (a leftover publisher on a command topic would look
+        like a second controller to the next test's nodes)."""
+        for pub in self._publishers.values():
+            self.node.destroy_publisher(pub)
+        self._publishers.clear()
+
     def publisher(self, msg_type, topic, timeout=10.0):
         """A publisher on ``topic``, returned once a subscriber has matched it."""
         pub = self._publishers.get((msg_type, topic))

@@ -94,6 +94,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
         self.last_step_wall, self.step_started = time.monotonic(), None
+        self.configured_at, self.stepped = time.monotonic(), False
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
@@ -308,6 +309,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
+        self.stepped = True
         self.last_step_stamp = stamp if x is not None else self.last_step_stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
@@ -330,6 +332,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             stalled = now - self.last_step_wall
             if (now - step_started > STUCK_STEP_S) if step_started is not None else stalled > period:
                 self.cmd_pub.publish(self.io.command(self.loop.safe, self.get_clock().now().to_msg()))
+                if not self.stepped and now - self.configured_at < self.p['startup_grace']:  # a normal start-up
+                    self._publish_diag('WAIT', 'starting: no state or clock yet, safe command', {})
+                    continue
                 why = f'control loop stalled for {stalled:.1f} s (clock stopped, or a step running for longer than {STUCK_STEP_S:g} s): safe command'
                 self._publish_diag('ERROR', why, {})
                 self.get_logger().error(why, throttle_duration_sec=1.0)
