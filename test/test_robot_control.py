@@ -79,7 +79,8 @@ def test_mismatched_lander_still_lands(mode, scale, record_property):
     ('acrobot', (5.0, 'link2', [3.0, 0, 0]), 10.0),        # balancing upright: 3 N on the second link
 ])
 def test_push_is_rejected(robot, push, seconds):
-    t, x, u, goal, loop = run(robot, seconds, push=push)
+    # the acrobot balancing under NMPC (its configured tvlqr ends with the plan's goal LQR)
+    t, x, u, goal, loop = run(robot, seconds, mode='setpoint' if robot == 'acrobot' else None, push=push)
     after = t > push[0]
     err = np.abs(x[after][:, 0] - goal[0])
     assert np.max((err + np.pi) % (2 * np.pi) - np.pi if robot == 'pendulum' else err) > 0.05  # it did move
