@@ -7,7 +7,7 @@ import rclpy
 from trajectory_msgs.msg import JointTrajectory
 
 from ..nodes.messages import trajectory_arrays, trajectory_msg
-from .graph import cli_node
+from .graph import cli_node, spin_for
 
 
 def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None, timeout: float = 600.0) -> dict:
@@ -74,9 +74,7 @@ def current_state(model, wait: float) -> np.ndarray:
     got = []
     try:
         node.create_subscription(io.state_type, io.state_topic, got.append, 10)
-        deadline = time.monotonic() + wait
-        while not got and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_for(node, wait, lambda: got)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -102,15 +100,12 @@ def execute(controller: str, joint_names, result: dict, wait: float):
     try:
         pub = node.create_publisher(JointTrajectory, f'{controller.rstrip("/")}/plan', 10)
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
-        deadline = time.monotonic() + wait
-        while pub.get_subscription_count() == 0:
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{controller} does not subscribe to {controller}/plan (is it running in a '
-                                   'plan mode?)')
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_for(node, wait, lambda: pub.get_subscription_count() > 0)
+        if pub.get_subscription_count() == 0:
+            raise TimeoutError(f'{controller} does not subscribe to {controller}/plan (is it running in a '
+                               'plan mode?)')
         pub.publish(trajectory_msg(joint_names, np.asarray(t), np.asarray(x), np.asarray(u)))
-        while not verdicts and time.monotonic() < deadline + wait:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_for(node, wait, lambda: verdicts)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
