@@ -267,14 +267,24 @@ class RosClient:
         assert self.spin_until(lambda: pub.get_subscription_count() > 0, timeout), f'no subscriber on {topic}'
         return pub
 
-    def call(self, srv_type, name, request=None, timeout=10.0):
-        """Call the service ``name`` once it is available; returns the response."""
+    def call(self, srv_type, name, request=None, timeout=10.0, resend=None):
+        """Call the service ``name`` once it is available; returns the response.
+
+        resend: for a query (idempotent), send the request again every ``resend`` s until one is answered
+        within ``timeout``: a server that the graph still lists shortly after its process was killed, before
+        the new one's came up, makes the first request go to nobody."""
         client = self.node.create_client(srv_type, name)
+        request = request or srv_type.Request()
         try:
             assert self.spin_until(client.service_is_ready, timeout), f'service {name} not available'
-            future = client.call_async(request or srv_type.Request())
-            assert self.spin_until(future.done, timeout), f'no response from {name} within {timeout} s'
-            return future.result()
+            deadline = time.monotonic() + timeout
+            while True:
+                future = client.call_async(request)
+                wait = deadline - time.monotonic() if resend is None else min(resend, deadline - time.monotonic())
+                if self.spin_until(future.done, max(wait, 0.0)):
+                    return future.result()
+                client.remove_pending_request(future)
+                assert time.monotonic() < deadline, f'no response from {name} within {timeout} s'
         finally:
             self.node.destroy_client(client)
 

@@ -260,11 +260,9 @@ def lifecycle(ros, transition=None):
         res = ros.call(ChangeState, '/nmpc_node/change_state',
                        ChangeState.Request(transition=Transition(id=transition)), timeout=120.0)
         assert res.success
-    return ros.call(GetState, '/nmpc_node/get_state', timeout=30.0).current_state.label
+    return ros.call(GetState, '/nmpc_node/get_state', timeout=30.0, resend=1.0).current_state.label
 
 
-@pytest.mark.skip(reason='regressed after the faults merge (GetState unanswered within 30 s in the CI run of '
-                         'bc4fe7c; passed before it): to be fixed, see the closing note')
 def test_nmpc_node_is_a_lifecycle_node(ros, spawn):
     """Issue 8: with autostart false it waits unconfigured (publishing nothing), commands the safe value
     while inactive, commands once active, and the safe value again after deactivate."""

@@ -27,7 +27,7 @@ ROBOTS = {
                  ['track', 'tvlqr'], (['sim_node.body_mass_scale.pole=1.2'], ['6:10'])),
     'pendulum': ('swing-up with |τ| ≤ 3 N m < m g l (it must pump), balance', 10, ['track', 'tvlqr'],
                  (['sim_node.body_mass_scale.pole=0.85'], ['6:4'])),
-    'acrobot': ('swing-up of both links, balance (elbow torque only)', 10, ['track', 'tvlqr'],
+    'acrobot': ('swing-up of both links, balance (elbow torque only)', 10, ['setpoint', 'track'],
                 (['sim_node.body_mass_scale.link1=0.85', 'sim_node.body_mass_scale.link2=0.85'], ['6:2'])),
     'quadrotor': ('the planner\'s flip (0, 1) → (1, 1), θ 0 → 2π, z ≥ 0.2 m, then hover', 6, ['track'],
                   (['sim_node.body_mass_scale.body=1.15'], ['3.5:1.5'])),
