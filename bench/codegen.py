@@ -6,7 +6,9 @@ RTI, fatrop + JIT and do-mpc on the same closed loop (bench/nmpc_closed_loop.py'
 C alone: the example program (nmpc_ros/codegen/c/example.c) linked to the cached libnmpc.so, timing
 nmpc_solve with clock_gettime over a 100-step closed loop on its own model (the step's own warm start);
 median over R runs. Through the controller: ControlLoop.step as nmpc_node calls it with solver codegen
-(the call through ctypes is the 'solver' column). Target: <= 0.5 ms per step at N = 40.
+(the call through ctypes is the 'solver' column). Through the node: sim_node and nmpc_node over DDS
+(bench/nmpc_node_rate.py), NODE_S s of closed loop per solver and run, the solve times nmpc_node reports on
+/diagnostics and the /joint_states stamp -> command latency. Target: <= 0.5 ms per step at N = 40.
 """
 import argparse
 import re
@@ -33,6 +35,8 @@ from nmpc_ros.control import settings  # noqa: E402
 from nmpc_ros.control.nmpc import NMPC  # noqa: E402
 
 TARGET_MS = 0.5
+NODE_S = 10.0                      # [s] of closed loop over DDS per solver and run
+NODE_SOLVERS = ('codegen', 'fatrop')  # fatrop: the node's default (JIT, config/cartpole.yaml)
 
 
 def c_alone(runs: int) -> list:
@@ -53,6 +57,29 @@ def c_alone(runs: int) -> list:
             text = subprocess.run([str(Path(d) / 'example'), '100'], capture_output=True, text=True).stdout
             out.append(float(re.search(r'median ([0-9.]+) ms', text).group(1)))
             print(f'  example: {text.strip().splitlines()[-1]}')
+    return out
+
+
+def through_node(runs: int) -> dict:
+    """{solver: [(solve median, p95, latency median, latency p99 [ms], settled), ...]} of nmpc_node over DDS."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from bench import nmpc_node_rate as rate
+    rclpy.init()
+    executor, out = SingleThreadedExecutor(), {s: [] for s in NODE_SOLVERS}
+    try:
+        for _ in range(runs):
+            for solver in NODE_SOLVERS:  # interleaved: both see the same load
+                figures = rate.run_once(executor, rate.ROOT / 'config' / 'cartpole.yaml', NODE_S, {'solver': solver})
+                if figures is None:
+                    raise SystemExit(f'bench: nmpc_node with solver {solver} did not run')
+                lat, node, sim = figures[:3]
+                out[solver].append((np.median(node['solve_ms']), np.percentile(node['solve_ms'], 95),
+                                    np.median(lat['lat_ms']), np.percentile(lat['lat_ms'], 99),
+                                    sim['settle_s'] is not None))
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown()
     return out
 
 
@@ -89,6 +116,16 @@ def main():
             r = by_name[name]
             print(f'  {name:16} / ours codegen: wall {r["wall"][0] / ours["wall"][0]:5.1f}x, solver '
                   f'{r["solver"][0] / ours["solver"][0]:5.1f}x, C alone {r["solver"][0] / median:5.1f}x')
+    print(f'\nThrough the node (sim_node + nmpc_node over DDS, {NODE_S:g} s of closed loop per run, {args.runs} runs):')
+    node = through_node(args.runs)
+    for solver, rs in node.items():
+        med = np.median(np.array([r[:4] for r in rs]), axis=0)
+        print(f'  nmpc_node solver {solver:8}: solve median {med[0]:.3f} ms (runs '
+              f'{", ".join(f"{r[0]:.3f}" for r in rs)}), p95 {med[1]:.3f} ms; stamp -> command latency median '
+              f'{med[2]:.2f} ms, p99 {med[3]:.2f} ms; balanced in {sum(r[4] for r in rs)}/{len(rs)} runs')
+    ratio = [f[0] / c[0] for f, c in zip(node['fatrop'], node['codegen'])]
+    print(f'  fatrop / codegen solve time in the node: {np.median(ratio):.1f}x (runs '
+          f'{", ".join(f"{r:.1f}" for r in ratio)})')
     print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
 
 

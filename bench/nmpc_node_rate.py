@@ -136,9 +136,9 @@ class QuietNode(NodeProcess):
             self.lines.append(line.rstrip())
 
 
-def start_nodes(params_file: Path) -> list:
+def start_nodes(params_file: Path, nmpc_params: dict) -> list:
     return [QuietNode('sim_node', node_argv('sim_node', [params_file], {})),
-            QuietNode('nmpc_node', node_argv('nmpc_node', [params_file], {'min_subscribers': 2}))]
+            QuietNode('nmpc_node', node_argv('nmpc_node', [params_file], {'min_subscribers': 2, **nmpc_params}))]
 
 
 def stop_nodes(procs: list) -> dict:
@@ -217,7 +217,7 @@ def latency_figures(obs: Observer, t0: float, t1: float) -> dict:
 
 def node_figures(obs: Observer, t0: float, t1: float) -> dict:
     """nmpc_node's own /diagnostics summaries that arrived in (t0, t1]: rate, misses, solve times."""
-    reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate' in r[3]]
+    reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate_hz' in r[3]]
     windows = [np.array([float(v) for v in r[3].get('solve_times_ms', '').split()]) for r in reps]
     misses = [int(r[3]['deadline_misses']) for r in reps]
     return {'windows': len(reps), 'rate': [float(r[3]['rate_hz']) for r in reps], 'misses': sum(misses),
@@ -303,11 +303,12 @@ def measure(executor, obs, procs, duration: float):
             t1 - t0, cpu)
 
 
-def run_once(executor, params_file: Path, duration: float):
-    """Start the nodes, record ``duration`` s with a fresh observer, stop them; the figures, or None."""
+def run_once(executor, params_file: Path, duration: float, nmpc_params=None):
+    """Start the nodes (nmpc_node with ``nmpc_params`` {name: value} over the file's), record ``duration`` s
+    with a fresh observer, stop them; the figures, or None."""
     obs = Observer()
     executor.add_node(obs)
-    procs = start_nodes(params_file)
+    procs = start_nodes(params_file, nmpc_params or {})
     for p in procs:
         print(f'  {p.name} (pid {p.proc.pid}): {shlex.join(p.argv)}')
     try:
