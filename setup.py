@@ -60,9 +60,9 @@ setup(
     cmdclass={'install': checked(install), 'develop': checked(develop)},
     entry_points={
         'console_scripts': [
-            'sim_node = sim_node.node:main',
-            'nmpc_node = nmpc_ros.nodes.nmpc_node:main',
-            'planner_node = nmpc_ros.nodes.planner_node:main',
+            'sim_node = nmpc_ros.nodes.entry:sim_node',   # (entry: quiet Ctrl-C while importing)
+            'nmpc_node = nmpc_ros.nodes.entry:nmpc_node',
+            'planner_node = nmpc_ros.nodes.entry:planner_node',
             'nmpc-ros = nmpc_ros.cli.main:main',
         ],
     },

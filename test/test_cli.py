@@ -87,6 +87,16 @@ def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
     assert 'Traceback' not in p.output, p.output
 
 
+@pytest.mark.parametrize('node', ['sim_node', 'nmpc_node', 'planner_node'])
+def test_ctrl_c_while_a_node_starts_ends_it_quietly(spawn, node):
+    """SIGINT while the node still imports its modules (before its runner handles signals): exit code 0 and
+    no KeyboardInterrupt traceback."""
+    p = spawn(node_argv(node, CARTPOLE_YAML))
+    time.sleep(0.3)   # the interpreter is up, the imports (seconds) are not done
+    assert p.interrupt(timeout=20.0) == 0, p.output
+    assert 'Traceback' not in p.output, p.output
+
+
 def test_launch_fails_when_a_node_dies(spawn, tmp_path):
     """A node that refuses to start (here: initial positions that do not fit the model, which only the
     simulator can tell) ends the launch with its reason and the exit code, at once."""
