@@ -17,7 +17,7 @@ export AMENT_PREFIX_PATH := $(PREFIX)
 # The CLI and the nodes read the checkout's config/ (edits apply at once, no reinstall).
 export NMPC_ROS_CONFIG := $(abspath config)
 
-.PHONY: setup system-deps run test bench robot-table clean
+.PHONY: setup system-deps run test test-slow bench robot-table clean
 
 setup: system-deps $(VENV)/.prepared
 
@@ -75,8 +75,13 @@ run: setup
 	$(VENV)/bin/nmpc-ros prepare --robot $(ROBOT)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) $(if $(strip $(MODE)),--mode $(MODE)) --duration $(DURATION)
 
+# `make test`: every test but the few longest (marked slow: the LQR-tree pipelines), ~9 min; `make test-slow`
+# runs those (~2 min); CI (.ci/run) runs both.
 test: setup
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -m 'not slow' --durations=15 test
+
+test-slow: setup
+	$(PY) -m pytest -q -m slow --durations=5 test
 
 bench: setup
 	$(PIP) install --quiet -r bench/requirements.txt -c constraints.txt

@@ -77,6 +77,8 @@ def spawn():
 
 
 def pytest_configure(config):
+    config.addinivalue_line('markers', 'slow: the longest acceptance tests, left to `make test-slow` (CI runs '
+                                       'both tiers) so that `make test` stays under ten minutes')
     # lark (used by the rosidl parser inside rclpy) imports modules Python 3.11 deprecates.
     config.addinivalue_line('filterwarnings', 'ignore:module .sre_:DeprecationWarning:lark')
 

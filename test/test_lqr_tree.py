@@ -82,6 +82,7 @@ def test_missing_or_malformed_tree_file(tmp_path):
         Tree.load(tmp_path / 'other.npz')
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_cli_grows_a_tree_that_covers_95_percent_of_the_box(tmp_path):
     """The whole pipeline: growth to 95 % coverage (~30 s), funnel checks, 300 fresh starts on MuJoCo (the
     command's default is 1000). ~1.5 min on a loaded 2-core machine."""

@@ -39,7 +39,8 @@ def tree_file(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize('name', list(STARTS))
+@pytest.mark.parametrize('name', [n if n == 'hanging at rest' else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in STARTS])   # the other two starts: `make test-slow` (CI runs both)
 def test_lqr_tree_mode_swings_up_and_holds(ros, tmp_path, tree_file, name, record_property):
     q, v = STARTS[name]
     summary = tmp_path / 'summary.json'
