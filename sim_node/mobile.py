@@ -1,5 +1,5 @@
-"""sim_node's ROS side of a diff-drive base: /odom out, /cmd_vel in (the conversions only; the
-kinematics are in the core, Simulator.set_twist)."""
+"""sim_node's ROS side of a diff-drive base: odom out, cmd_vel in, names relative to the node's namespace
+(the conversions only; the kinematics are in the core, Simulator.set_twist)."""
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 
@@ -18,16 +18,15 @@ SCHEMA = [
 
 
 class BaseIO:
-    """Publishes the base's /odom with every /joint_states and applies /cmd_vel; ``lock`` guards ``sim``."""
+    """Publishes the base's odom with every joint_states and applies cmd_vel; ``lock`` guards ``sim``."""
 
     def __init__(self, node, sim, lock):
         self.node, self.sim, self.lock, p = node, sim, lock, node.p
         self.base_frame, self.odom_frame = p['base_frame'], p['odom_frame']
-        self.pub = node.create_publisher(Odometry, '/odom', DEPTH_1)
-        if p['cmd_vel_stamped']:
-            node.create_subscription(TwistStamped, '/cmd_vel', self.on_twist_stamped, DEPTH_1)
-        else:
-            node.create_subscription(Twist, '/cmd_vel', self.on_twist, DEPTH_1)
+        self.pub = node.create_publisher(Odometry, 'odom', DEPTH_1)
+        stamped = p['cmd_vel_stamped']
+        self.topic = node.create_subscription(TwistStamped if stamped else Twist, 'cmd_vel',
+                                              self.on_twist_stamped if stamped else self.on_twist, DEPTH_1).topic_name
 
     def publish(self, stamp: float):
         with self.lock:
@@ -45,7 +44,7 @@ class BaseIO:
     # (one logging call site per kind of fault: rclpy throttles per call site)
     def on_twist_stamped(self, msg: TwistStamped):
         if msg.header.frame_id not in ('', self.base_frame):
-            self.node.get_logger().warn(f'rejected /cmd_vel: frame {msg.header.frame_id!r}, expected '
+            self.node.get_logger().warn(f'rejected {self.topic}: frame {msg.header.frame_id!r}, expected '
                                         f'{self.base_frame!r} (or empty); the previous command stays',
                                         throttle_duration_sec=1.0)
             return
@@ -56,5 +55,5 @@ class BaseIO:
             with self.lock:
                 self.sim.set_twist(twist.linear.x, twist.angular.z)
         except CommandError as e:
-            self.node.get_logger().warn(f'rejected /cmd_vel: {e}; the previous command stays',
+            self.node.get_logger().warn(f'rejected {self.topic}: {e}; the previous command stays',
                                         throttle_duration_sec=1.0)

@@ -1,9 +1,12 @@
 """sim_node: the MuJoCo simulator on ROS 2.
 
-Publishes /joint_states (stamped with sim time) and /clock, applies /effort_controller/commands with
-zero-order hold, serves ~/reset, and takes ~/push disturbances. The stepping runs on its own thread,
-paced by ``real_time_factor``. A diff-drive base also publishes /odom (nav_msgs/Odometry, frame odom,
-child base_link) and takes /cmd_vel (geometry_msgs/TwistStamped, or Twist with cmd_vel_stamped false),
+Publishes joint_states (stamped with sim time) and clock, applies effort_controller/commands with
+zero-order hold, serves ~/reset, and takes ~/push disturbances. Every name is relative or private: in the
+default namespace /joint_states, /clock, ...; under ``-r __ns:=/robot1`` /robot1/joint_states and
+/robot1/clock (each simulator has a time of its own: the robot's other nodes follow it with
+``-r /clock:=/robot1/clock``, see README "Many robots"). The stepping runs on its own thread,
+paced by ``real_time_factor``. A diff-drive base also publishes odom (nav_msgs/Odometry, frame odom,
+child base_link) and takes cmd_vel (geometry_msgs/TwistStamped, or Twist with cmd_vel_stamped false),
 turned into wheel speeds by the core; the same timeout and bad-input rules as the effort commands.
 """
 import threading
@@ -58,9 +61,9 @@ class SimNode(ConfiguredNode):
         self.warnings = Throttle(1.0)  # at most one warning a second per kind of bad input
         self.held = p['hold_until_command']
 
-        self.state_pub = self.create_publisher(JointState, '/joint_states', DEPTH_1)
-        self.clock_pub = self.create_publisher(Clock, '/clock', DEPTH_1)
-        self.create_subscription(Float64MultiArray, '/effort_controller/commands', self.on_command, DEPTH_1)
+        self.state_pub = self.create_publisher(JointState, 'joint_states', DEPTH_1)
+        self.clock_pub = self.create_publisher(Clock, 'clock', DEPTH_1)
+        self.create_subscription(Float64MultiArray, 'effort_controller/commands', self.on_command, DEPTH_1)
         self.create_subscription(WrenchStamped, '~/push', self.on_push, 10)
         self.create_service(Trigger, '~/reset', self.on_reset)
         self.base = mobile.BaseIO(self, self.sim, self.lock) if self.sim.drive is not None else None

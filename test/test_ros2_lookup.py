@@ -59,12 +59,17 @@ def ros2launch_file(package: str, name: str) -> str:
 
 
 def launch_ros_argv(spec: dict) -> list:
-    """The command launch_ros.actions.Node(package='nmpc_ros', **spec) runs: executable, node name, then a
-    --params-file per parameters entry (all files here: a dict would land under /**)."""
+    """The command launch_ros.actions.Node(package='nmpc_ros', **spec) runs: executable, node name and
+    namespace, a --params-file per parameters entry (all files here: a dict would land under /**), then
+    the remappings."""
     argv = [launch_ros_executable(PACKAGE, spec['executable']), '--ros-args', '-r', f'__node:={spec["name"]}']
+    if spec.get('namespace'):
+        argv += ['-r', f'__ns:={spec["namespace"]}']
     for entry in spec['parameters']:
         assert isinstance(entry, str) and os.path.isfile(entry), entry
         argv += ['--params-file', entry]
+    for old, new in spec.get('remappings', []):
+        argv += ['-r', f'{old}:={new}']
     return argv
 
 

@@ -8,9 +8,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 
-def cli_node(name: str, context=None) -> Node:
-    """A uniquely named node for one CLI invocation (rclpy must be initialized)."""
-    return Node(f'nmpc_ros_{name}_{os.getpid()}', context=context)
+def cli_node(name: str, context=None, namespace: str = '') -> Node:
+    """A uniquely named node for one CLI invocation (rclpy must be initialized), in ``namespace``
+    ('' = the default) for relative names."""
+    return Node(f'nmpc_ros_{name}_{os.getpid()}', context=context, namespace=namespace or None)
 
 
 def spin_for(node: Node, seconds: float, until=lambda: False):

@@ -4,7 +4,9 @@ Everything given (robot, files, --set values, duration, pushes, rendering) is ch
 starts. With the controller among the nodes, the run is recorded from the topics and ends with a summary
 (settling time, final state error, max |u|, solve times, achieved rate), a PNG plot, and optionally a
 JSON summary and a rendered video. ``--duration`` counts from the controller's first non-zero command (zeros are its safe command while it starts), so a
-controller that is still preparing (compiling its solver) is waited for, not cut short.
+controller that is still preparing (compiling its solver) is waited for, not cut short. ``--namespace
+robot1`` puts the whole robot under /robot1 (its topics, services, nodes and clock; see launch_args), so
+that several launches run side by side in one ROS domain.
 """
 import json
 import sys
@@ -64,6 +66,9 @@ def add_parser(sub):
     p.add_argument('--summary', metavar='FILE', help='also write the summary as JSON')
     p.add_argument('--video', metavar='FILE', help='render the run to a GIF (needs MUJOCO_GL=egl and libEGL)')
     p.add_argument('--bag', metavar='DIR', help='record every topic to a new rosbag2 folder (MCAP storage)')
+    p.add_argument('--namespace', default='', metavar='NS',
+                   help='put the robot\'s nodes under this ROS namespace, e.g. robot1: /robot1/joint_states, '
+                        '/robot1/nmpc_node, its clock on /robot1/clock (default: none)')
     p.set_defaults(run=run)
 
 
@@ -146,7 +151,21 @@ def configured_nodes(path) -> list:
     return [short for short, node in NODES.items() if config.has_section(path, node)]
 
 
+def start_nodes(args, nodes: list, settings: dict, ns: str) -> list:
+    """Start ``nodes`` (executable names) in namespace ``ns`` ('' = none). In a namespace each gets one
+    parameters file keyed by its full name with what the robot's file, the --params files and --set give it
+    (a plain ``nmpc_node:`` section or ``-p nmpc_node:...`` does not reach /robot1/nmpc_node), and its
+    simulator's clock (launch_args)."""
+    if not ns:
+        return processes.start(args.robot, nodes, args.params, settings)
+    ros_args = ['-r', f'__ns:={ns}'] + [a for old, new in launch_args.remappings(ns) for a in ('-r', f'{old}:={new}')]
+    return [processes.NodeProcess(n, processes.node_argv(
+        n, [launch_args.node_file(f'{ns}/{n}', node_settings(args.robot, n, args.params, settings))], {}) + ros_args)
+        for n in nodes]
+
+
 def run(args) -> int:
+    ns = launch_args.namespace(args.namespace)
     settings, schedule = overrides(args.set, args.mode), pushes(args.push)
     if args.tree:
         settings.setdefault('nmpc_node', {})['tree_file'] = str(Path(args.tree).resolve())
@@ -170,8 +189,8 @@ def run(args) -> int:
                 # Record the whole motion: start the simulator, wait until its states are heard, and let
                 # the controller act only once both the simulator and the recorder take its commands.
                 from .recorder import Recorder
-                recorder = Recorder(what['model'])
-                procs = processes.start(args.robot, ['sim_node'], args.params, settings)
+                recorder = Recorder(what['model'], ns)
+                procs = start_nodes(args, ['sim_node'], settings, ns)
                 if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
                     code = procs[0].proc.poll()
                     print(f'[launch] sim_node exited with code {code} before publishing /joint_states'
@@ -181,10 +200,10 @@ def run(args) -> int:
                 settings['nmpc_node'].setdefault('autostart', 'false')  # the launcher drives its lifecycle
                 nodes = [n for n in nodes if n != 'sim']
             if not stop.is_set():
-                procs += processes.start(args.robot, [NODES[n] for n in nodes], args.params, settings)
+                procs += start_nodes(args, [NODES[n] for n in nodes], settings, ns)
 
             managed = recorder and str(settings['nmpc_node']['autostart']).lower() == 'false'
-            activation = Activation(recorder.node, '/nmpc_node') if managed else None
+            activation = Activation(recorder.node, f'{ns}/nmpc_node') if managed else None
 
             def on_tick():
                 if activation:
@@ -207,7 +226,7 @@ def run(args) -> int:
             if recorder:
                 recorder.close()
     if recorder:
-        report(args, recorder, what)
+        report(args, recorder, what, ns)
     return code
 
 
@@ -283,7 +302,7 @@ def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
     s['success'] = bool(ok and s['within_limits'] and not s['any_nan_command'])
 
 
-def report(args, recorder, what):
+def report(args, recorder, what, ns=''):
     """Print the summary of the recorded run and write its plot (and JSON, video)."""
     t, x, tu, u = recorder.arrays()
     if len(t) < 2:
@@ -293,7 +312,7 @@ def report(args, recorder, what):
     s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'])
     st = np.array(recorder.solve_times)
     rates = [float(r[2]['rate_hz']) for r in recorder.reports if 'rate_hz' in r[2]]
-    s.update(robot=args.robot, mode=nmpc['mode'],
+    s.update(robot=args.robot, mode=nmpc['mode'], namespace=ns or '/',
              solve_time_ms={'median': float(np.median(st)) if st.size else None,
                             'p95': float(np.percentile(st, 95)) if st.size else None,
                             'max': float(st.max()) if st.size else None, 'steps': int(st.size)},
@@ -302,7 +321,7 @@ def report(args, recorder, what):
              last_status=recorder.reports[-1][1] if recorder.reports else '')
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    plot = out / f'{args.robot}_{s["mode"]}.png'
+    plot = out / f'{ns.strip("/").replace("/", "_") + "_" if ns else ""}{args.robot}_{s["mode"]}.png'
     plan_start = followed_plan(recorder)
     judge(s, what, t, x, tu, u, recorder.plan, plan_start)
     follows = plan_start if model.order == 1 and plan_start is not None else None

@@ -13,18 +13,19 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..nodes import robot_io
-from ..nodes.messages import trajectory_arrays
+from ..nodes.messages import status_name, trajectory_arrays
 from .graph import cli_node
 
 
 class Recorder:
-    """Keeps /joint_states (as model states), /effort_controller/commands (/odom and /cmd_vel for a mobile
+    """Keeps joint_states (as model states), effort_controller/commands (odom and cmd_vel for a mobile
     base, see robot_io), the controller's per-step solve times from /diagnostics and the planner's last
-    plan (t, x, u) (``plan``). Commands carry no stamp: their arrival times are mapped to sim time
+    plan (t, x, u) (``plan``), all of the robot in ``namespace`` ('' or e.g. '/robot1'). Commands carry no stamp: their arrival times are mapped to sim time
     through the states' stamps against their own arrival times (a straight-line fit; the sim is paced)."""
 
-    def __init__(self, model):
+    def __init__(self, model, namespace: str = ''):
         self.model = model
+        self.control_status = status_name(namespace, 'nmpc_node', 'control')
         self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
         self.solve_times, self.reports, self.plan = [], [], None
         self.acting = False   # a command other than all zeros (the safe command while starting) has come
@@ -32,14 +33,14 @@ class Recorder:
         self.io = robot_io.for_model(model)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
-        self.node = cli_node('recorder', context=self.context)
+        self.node = cli_node('recorder', context=self.context, namespace=namespace)
         self.node.create_subscription(self.io.state_type, self.io.state_topic, self.on_state, 100)
         self.node.create_subscription(self.io.command_type, self.io.command_topic, self.on_command, 100)
-        self.node.create_subscription(JointTrajectory, '/planner_node/trajectory', self.on_plan,
+        self.node.create_subscription(JointTrajectory, 'planner_node/trajectory', self.on_plan,
                                       QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
-        self.push_pub = self.node.create_publisher(WrenchStamped, '/sim_node/push', 10)
-        self.reset_client = self.node.create_client(Trigger, '/sim_node/reset')
+        self.push_pub = self.node.create_publisher(WrenchStamped, 'sim_node/push', 10)
+        self.reset_client = self.node.create_client(Trigger, 'sim_node/reset')
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -68,7 +69,7 @@ class Recorder:
 
     def on_diagnostics(self, msg):
         for status in msg.status:
-            if status.name.endswith(': control'):
+            if status.name == self.control_status:
                 values = {kv.key: kv.value for kv in status.values}
                 self.reports.append((int.from_bytes(status.level, 'little'), status.message, values))
                 self.solve_times += [float(v) for v in values.get('solve_times_ms', '').split()]

@@ -6,7 +6,7 @@ import numpy as np
 import rclpy
 from trajectory_msgs.msg import JointTrajectory
 
-from ..nodes.messages import trajectory_arrays, trajectory_msg
+from ..nodes.messages import status_name, trajectory_arrays, trajectory_msg
 from .graph import cli_node, spin_for
 
 
@@ -89,13 +89,14 @@ def execute(controller: str, joint_names, result: dict, wait: float):
     TimeoutError if the controller does not subscribe, or says nothing, within ``wait`` s."""
     from diagnostic_msgs.msg import DiagnosticArray
     t, x, u = result['dense'] if result.get('dense') is not None else (result['t'], result['x'], result['u'])
-    name = controller.strip('/').split('/')[-1]
+    namespace, _, name = ('/' + controller.strip('/')).rpartition('/')
+    status = status_name(namespace, name, 'control')
     rclpy.init()
     node = cli_node('execute')
     verdicts = []
 
     def on_diagnostics(msg):
-        verdicts.extend(s.message for s in msg.status if s.name == f'{name}: control' and
+        verdicts.extend(s.message for s in msg.status if s.name == status and
                         s.message.startswith(('following a plan', 'rejected plan')))
     try:
         pub = node.create_publisher(JointTrajectory, f'{controller.rstrip("/")}/plan', 10)

@@ -44,8 +44,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
           positive),
     Param('vhc_Q', 'floats', [10.0, 10.0, 1.0], 'vhc mode: transverse LQR weights on (I, y, ẏ)'),
     Param('vhc_R', 'float', 0.1, 'vhc mode: transverse LQR weight on ÿ', positive),
-    Param('plan_service', 'str', '/planner_node/plan_trajectory', 'planner service the plan modes ask for their '
-          'plan (at start-up and on ~/replan)'),
+    Param('plan_service', 'str', 'planner_node/plan_trajectory', 'planner service the plan modes ask for their '
+          'plan (at start-up and on ~/replan); a relative name is in the controller\'s namespace'),
     Param('plan_samples', 'int', 201, 'points of the asked plan, resampled through the method\'s interpolation '
           '(0 = the knots)', non_negative),
     Param('plan_start_tolerance', 'float', 0.5, 'a plan handed on ~/plan must start within this distance '

@@ -5,6 +5,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from ..config import validate
 from . import parameters
+from .messages import status_name
 
 DEPTH_1 = QoSProfile(depth=1)  # state and commands: only the latest matters
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)  # the last plan, for late joiners
@@ -26,6 +27,10 @@ class ConfiguredNode(Node):
         self.schema = {p.name: p for p in schema}
         self.live = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def status_name(self, what: str) -> str:
+        """The name of this node's /diagnostics status about ``what`` (messages.status_name)."""
+        return status_name(self.get_namespace(), self.get_name(), what)
 
     def _on_set_parameters(self, changes) -> SetParametersResult:
         checked = []

@@ -63,6 +63,12 @@ LEVELS = {'OK': DiagnosticStatus.OK, 'WAIT': DiagnosticStatus.OK, 'WARN': Diagno
           'ERROR': DiagnosticStatus.ERROR}
 
 
+def status_name(namespace: str, node: str, what: str) -> str:
+    """A node's /diagnostics status name: 'nmpc_node: control', or in a namespace ('/robot1')
+    '/robot1/nmpc_node: control' (/diagnostics is global: the name tells the robots apart)."""
+    return f'{namespace.rstrip("/")}/{node}: {what}' if namespace.strip('/') else f'{node}: {what}'
+
+
 def diagnostics(name: str, level: str, message: str, values: dict, stamp=None):
     """diagnostic_msgs/DiagnosticArray with one status; values are shown as key/value strings."""
     status = DiagnosticStatus(level=LEVELS[level], name=name, message=message,

@@ -1,8 +1,9 @@
 """nmpc_node: the closed loop's controller.
 
-Subscribes /joint_states (any joint order; /odom for a diff-drive base, see robot_io), runs the control
-loop (nmpc_ros.control.supervisor) and publishes /effort_controller/commands (/cmd_vel for a diff-drive
-base), ~/predicted_trajectory and /diagnostics. A control step runs when a state arrives at least one
+Subscribes joint_states (any joint order; odom for a diff-drive base, see robot_io), runs the control
+loop (nmpc_ros.control.supervisor) and publishes effort_controller/commands (cmd_vel for a diff-drive
+base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (global, its status names
+carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1. A control step runs when a state arrives at least one
 period (1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow
 fresh states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no
 state comes (the safe command, ERROR). A steady-clock watchdog on a thread of its own (not the executor's)
@@ -102,14 +103,17 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.pending_plan = None      # (t, x, u) received while holding: its clock starts with the commands
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
+        self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.markers = Markers(config.resolve(p['mjcf']))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(self.io.state_type, self.io.state_topic, self.on_state, DEPTH_1)
+        self.state_topic = self.create_subscription(self.io.state_type, self.io.state_topic, self.on_state,
+                                                    DEPTH_1).topic_name
         if self.loop.needs_plan:
             self.create_subscription(JointTrajectory, '~/plan', self.on_plan, 10)
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
+            self.plan_service = self.plan_client.service_name
             self.create_service(Trigger, '~/replan', self.on_replan)
         if self.loop.mode == 'setpoint':
             self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
@@ -133,7 +137,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         try:
             stamp, x = self.io.state(msg)
         except ValueError as e:
-            self.state_problem = f'rejected {self.io.state_topic}: {e}'
+            self.state_problem = f'rejected {self.state_topic}: {e}'
             self.get_logger().warn(self.state_problem, throttle_duration_sec=1.0)
             return
         if stamp < self.last_step_stamp - self.loop.period:  # e.g. a restarted simulator, from t = 0
@@ -232,7 +236,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 return False  # still solving
             self.plan_client.remove_pending_request(self.plan_future)
             self.plan_future = None
-            self.plan_problem = (f'planner lost: {self.p["plan_service"]} ' +
+            self.plan_problem = (f'planner lost: {self.plan_service} ' +
                                  ('went away during the solve' if gone else
                                   f'did not answer within plan_timeout {self.p["plan_timeout"]:g} s'))
             self.get_logger().error(self.plan_problem)
@@ -240,9 +244,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             return False
         self.plan_requested_at = now
         if not self.plan_client.service_is_ready():
-            self.plan_problem = f'planner service {self.p["plan_service"]} is not available'
+            self.plan_problem = f'planner service {self.plan_service} is not available'
             return False
-        self.plan_problem = f'plan requested from {self.p["plan_service"]}'
+        self.plan_problem = f'plan requested from {self.plan_service}'
         p = self.p
         req = PlanTrajectory.Request(start=self.state[1].tolist(), goal=p['plan_goal'], horizon=p['plan_horizon'],
                                      knots=p['plan_knots'], method=p['plan_method'], dense_samples=p['plan_samples'],
@@ -288,7 +292,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'WAIT', None
-            cmd.message = (f'holding: {self.io.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
+            cmd.message = (f'holding: {self.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
                            if self.active else 'inactive (lifecycle): the safe command until activated')
         else:
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
@@ -349,16 +353,16 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if self.last_level is None:
             return
         self._publish_diag(self.last_level, self.last_message, self.loop.report())
-        others = self.count_publishers(self.io.command_topic) - 1
+        others = self.count_publishers(self.command_topic) - 1
         if others > 0:  # two controllers on one robot
-            why = (f'{others} other publisher(s) on {self.io.command_topic}: another controller is commanding '
+            why = (f'{others} other publisher(s) on {self.command_topic}: another controller is commanding '
                    f'this robot')
             self._publish_diag('ERROR', why, {}, 'command topic')
             self.get_logger().error(why, throttle_duration_sec=5.0)
 
     def _publish_diag(self, level, message, values, what='control'):
         values = dict(values, mode=self.p['mode'])
-        self.diag_pub.publish(diagnostics(f'{self.get_name()}: {what}', level, message, values,
+        self.diag_pub.publish(diagnostics(self.status_name(what), level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
 

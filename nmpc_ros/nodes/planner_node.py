@@ -106,7 +106,7 @@ class PlannerNode(ConfiguredNode):
         return res
 
     def _report(self, level, message, values):
-        self.diag_pub.publish(diagnostics(f'{self.get_name()}: plan_trajectory', level, message, values,
+        self.diag_pub.publish(diagnostics(self.status_name('plan_trajectory'), level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
 

@@ -1,8 +1,10 @@
 """Where a robot's state comes from and where its commands go, chosen by its model: the conversions
 between those messages and the controller's state x (nx,) and command u (nu,).
 
-Joints (every robot but a mobile base): /joint_states in, /effort_controller/commands out.
-A diff-drive base (the unicycle): /odom in (x = [x, y, yaw]), /cmd_vel out (TwistStamped: u = [v, omega]).
+Joints (every robot but a mobile base): joint_states in, effort_controller/commands out.
+A diff-drive base (the unicycle): odom in (x = [x, y, yaw]), cmd_vel out (TwistStamped: u = [v, omega]).
+The names are relative: in the default namespace /joint_states etc., under ``__ns:=/robot1``
+/robot1/joint_states; messages name the resolved topic (a publisher's or subscription's ``topic_name``).
 """
 import math
 
@@ -16,8 +18,8 @@ from .messages import seconds
 
 
 class JointIO:
-    state_type, state_topic = JointState, '/joint_states'
-    command_type, command_topic = Float64MultiArray, '/effort_controller/commands'
+    state_type, state_topic = JointState, 'joint_states'
+    command_type, command_topic = Float64MultiArray, 'effort_controller/commands'
 
     def __init__(self, model):
         self.model = model
@@ -34,8 +36,8 @@ class JointIO:
 
 
 class MobileIO:
-    state_type, state_topic = Odometry, '/odom'
-    command_type, command_topic = TwistStamped, '/cmd_vel'
+    state_type, state_topic = Odometry, 'odom'
+    command_type, command_topic = TwistStamped, 'cmd_vel'
     BASE_FRAME = 'base_link'
 
     def __init__(self, model):
