@@ -217,7 +217,7 @@ def latency_figures(obs: Observer, t0: float, t1: float) -> dict:
 
 def node_figures(obs: Observer, t0: float, t1: float) -> dict:
     """nmpc_node's own /diagnostics summaries that arrived in (t0, t1]: rate, misses, solve times."""
-    reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate' in r[3]]
+    reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate_hz' in r[3]]
     windows = [np.array([float(v) for v in r[3].get('solve_times_ms', '').split()]) for r in reps]
     misses = [int(r[3]['deadline_misses']) for r in reps]
     return {'windows': len(reps), 'rate': [float(r[3]['rate_hz']) for r in reps], 'misses': sum(misses),
