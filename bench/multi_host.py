@@ -50,6 +50,14 @@ def create_link():
         ip('-n', ns, 'addr', 'add', f'{addr}/24', 'dev', dev)
         ip('-n', ns, 'link', 'set', dev, 'up')
         ip('-n', ns, 'link', 'set', 'lo', 'up')
+    # Fast DDS filters out interfaces that are not running yet: wait for both ends' carrier (the kernel
+    # reports it with a delay of up to a second)
+    deadline = time.monotonic() + 10.0
+    while not all(json.loads(ip('-n', ns, '-j', 'link', 'show', 'dev', dev).stdout)[0]['operstate'] == 'UP'
+                  for ns, dev in ((SIM_NS, SIM_IF), (CTL_NS, CTL_IF))):
+        if time.monotonic() > deadline:
+            raise RuntimeError('the veth link did not come up within 10 s')
+        time.sleep(0.05)
 
 
 def remove_link():
