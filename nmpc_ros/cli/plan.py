@@ -74,7 +74,8 @@ def run(args) -> int:
     if args.execute and args.start is None:  # a plan to follow starts where the robot is
         from . import service_call
         try:
-            request['start'] = service_call.current_state(model, args.wait).tolist()
+            namespace = service_call.split_name(args.execute)[0]   # the controller's robot
+            request['start'] = service_call.current_state(model, args.wait, namespace).tolist()
         except TimeoutError as e:
             print(e, file=sys.stderr)
             return 1

@@ -64,13 +64,19 @@ def until_done(node, client, future, name: str, timeout: float):
             raise TimeoutError(f'no answer from {name} within {timeout:g} s (--timeout)')
 
 
-def current_state(model, wait: float) -> np.ndarray:
-    """The robot's state (nx,) from the next message on its state topic (/joint_states, or /odom for a
-    mobile base); raises TimeoutError if none arrives within ``wait`` s."""
+def split_name(node: str):
+    """(namespace, name) of a node's name: '/robot1/nmpc_node' -> ('/robot1', 'nmpc_node'), '/nmpc_node' -> ('', ...)."""
+    namespace, _, name = ('/' + node.strip('/')).rpartition('/')
+    return namespace, name
+
+
+def current_state(model, wait: float, namespace: str = '') -> np.ndarray:
+    """The robot's state (nx,) from the next message on its state topic (joint_states, or odom for a
+    mobile base, in ``namespace``); raises TimeoutError if none arrives within ``wait`` s."""
     from ..nodes import robot_io
     io = robot_io.for_model(model)
     rclpy.init()
-    node = cli_node('state')
+    node = cli_node('state', namespace=namespace)
     got = []
     try:
         node.create_subscription(io.state_type, io.state_topic, got.append, 10)
@@ -79,7 +85,7 @@ def current_state(model, wait: float) -> np.ndarray:
         node.destroy_node()
         rclpy.try_shutdown()
     if not got:
-        raise TimeoutError(f'no {io.state_topic} within {wait} s to plan from (is the simulator running?)')
+        raise TimeoutError(f'no {namespace}/{io.state_topic} within {wait} s to plan from (is the simulator running?)')
     return io.state(got[0])[1]
 
 
@@ -89,8 +95,7 @@ def execute(controller: str, joint_names, result: dict, wait: float):
     TimeoutError if the controller does not subscribe, or says nothing, within ``wait`` s."""
     from diagnostic_msgs.msg import DiagnosticArray
     t, x, u = result['dense'] if result.get('dense') is not None else (result['t'], result['x'], result['u'])
-    namespace, _, name = ('/' + controller.strip('/')).rpartition('/')
-    status = status_name(namespace, name, 'control')
+    status = status_name(*split_name(controller), 'control')
     rclpy.init()
     node = cli_node('execute')
     verdicts = []
