@@ -19,7 +19,7 @@ from test_ros2_lookup import launch_file_nodes, launch_ros_argv
 
 ROBOT_TOPICS = ('joint_states', 'effort_controller/commands', 'clock', 'nmpc_node/predicted_trajectory')
 DEFAULT_TOPICS = {'/joint_states', '/effort_controller/commands', '/clock'}
-STARTS = {'robot1': [0.0, 0.0], 'robot2': [0.5, 0.0]}   # initial_qpos: a different start per robot
+STARTS = {'robot1': [0.0, 0.0], 'robot2': [0.5, 3.1]}   # initial_qpos: robot1 swings up, robot2 starts near upright
 
 
 def endpoints(ros, topic) -> set:
@@ -29,7 +29,7 @@ def endpoints(ros, topic) -> set:
 
 
 def test_two_namespaced_cartpoles_balance_without_cross_talk(ros, spawn, tmp_path):
-    launches = {ns: spawn(cli('launch', '--namespace', ns, '--nodes', 'sim', 'nmpc', '--duration', 6,
+    launches = {ns: spawn(cli('launch', '--namespace', ns, '--nodes', 'sim', 'nmpc', '--duration', 8,
                               '--set', f'sim_node.initial_qpos={start}', '--summary', tmp_path / f'{ns}.json',
                               '--out', tmp_path), cwd=tmp_path)
                 for ns, start in STARTS.items()}
