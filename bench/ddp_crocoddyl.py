@@ -21,7 +21,12 @@ import os
 
 # One OpenMP thread for Crocoddyl (ours runs on one too): with the default two, its N = 20 unicycle solve took
 # a median 50 ms instead of 0.14 ms on the loaded 2-core machine (the OpenMP threads compete for the cores).
+# Crocoddyl passes its own thread count (ShootingProblem.nthreads, 2 in the wheel) to every parallel loop,
+# which overrides OMP_NUM_THREADS: the unicycle's problems get THREADS explicitly (a problem of Python models,
+# the cart-pole's, runs on one thread anyway). Left at 2, its OpenMP worker also
+# spun on after each solve and was billed to the next case's CPU time (ours ddp: 5.7 ms CPU in 1.8 ms wall).
 os.environ.setdefault('OMP_NUM_THREADS', '1')
+THREADS = int(os.environ['OMP_NUM_THREADS'])
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -86,6 +91,7 @@ def unicycle(repeats):
         croc_model = crocoddyl.ActionModelUnicycle()
         croc_model.costWeights, croc_model.dt = np.array(WEIGHTS), DT
         problem = crocoddyl.ShootingProblem(X0, [croc_model] * N, croc_model)
+        problem.nthreads = THREADS
         fddp = crocoddyl.SolverFDDP(problem)
 
         def croc():
@@ -153,7 +159,7 @@ def crocoddyl_cartpole(p, N):
     terminal = crocoddyl.IntegratedActionModelRK(
         crocoddyl.DifferentialActionModelNumDiff(CartpoleDAM(p, terminal=True), False), crocoddyl.RKType.four, h)
     running.u_lb, running.u_ub = np.array([-p.u_max]), np.array([p.u_max])
-    problem = crocoddyl.ShootingProblem(np.array(p.start), [running] * N, terminal)
+    problem = crocoddyl.ShootingProblem(np.array(p.start), [running] * N, terminal)  # one thread: Python models
     solver = crocoddyl.SolverBoxFDDP(problem)
 
     def solve():
