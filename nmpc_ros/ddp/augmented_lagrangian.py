@@ -38,10 +38,12 @@ class AugmentedLagrangian:
         _, e = self._outside(X)
         return float(self.mu / 2 * np.sum(e * e) - np.sum(self.lam ** 2) / (2 * self.mu))
 
-    def derivatives(self, X):
-        """Gradient (N+1, nx) and diagonal Hessian (N+1, nx) of ψ at the knot states X."""
+    def derivatives(self, X) -> np.ndarray:
+        """[gradient, diagonal Hessian] (N+1, 2nx) of ψ at the knot states X (zero without bounds)."""
+        if not self.active:
+            return np.zeros((len(X), 2 * X.shape[1]))
         _, e = self._outside(X)
-        return self.mu * e, self.mu * (e != 0)
+        return np.hstack([self.mu * e, self.mu * (e != 0)])
 
     def update(self, X):
         """New multipliers at X; a larger penalty if the violation did not fall by SUFFICIENT_DECREASE."""

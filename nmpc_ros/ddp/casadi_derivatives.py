@@ -3,7 +3,8 @@
 Stage k maps (x_k, u_k) to x_{k+1} = F(x_k, u_k) and its cost l_k, both by the OCP's integrator over
 h = T/N (u held constant), exactly as the shooting transcriptions discretize the OCP. Every function
 here is a CasADi function mapped over the N stages (``Function.map``/``mapaccum``), so one evaluation is
-one call, not a Python loop over knots.
+one call, not a Python loop over knots; the stage derivatives are expressions the backward pass evaluates as
+it sweeps (``expand``).
 """
 import casadi as ca
 import numpy as np
@@ -62,23 +63,20 @@ class CasadiDerivatives:
     def __init__(self, ocp, N: int, integrator: str = 'rk4', steps: int = 1, second_order: bool = False,
                  jit: bool = True):
         m = ocp.model
-        nx, nu, nz = m.nx, m.nu, m.nx + m.nu
-        self.N, self.second_order = N, second_order
-        x, u, r, h = ca.SX.sym('x', nx), ca.SX.sym('u', nu), ca.SX.sym('r', stage_data_size(ocp)), ca.SX.sym('h')
-        L = running_cost(ocp)
-        step = integrators.get(integrator)
-        F, q = step(lambda x_, u_: (m.f(x_, u_), L(x_, u_, r)), x, u, h, steps)
+        nx, nu, nr = m.nx, m.nu, stage_data_size(ocp)
+        self.N, self.nx, self.second_order = N, nx, second_order
+        x, u, r, h = ca.SX.sym('x', nx), ca.SX.sym('u', nu), ca.SX.sym('r', nr), ca.SX.sym('h')
+        L, step = running_cost(ocp), integrators.get(integrator)
+        # (x, u, r, h) -> (F, q): the stage's state transition and cost
+        self._discrete = lambda x_, u_, r_, h_: step(lambda y, v: (m.f(y, v), L(y, v, r_)), x_, u_, h_, steps)
+        F, q = self._discrete(x, u, r, h)
         flow, _ = step(lambda x_, u_: (m.f(x_, u_), 0), x, u, h, steps)
         self._flow = ca.Function('flow', [x, u, h], [flow])
-        z = ca.vertcat(x, u)
-        qzz, qz = ca.hessian(q, z)
-        outputs = [ca.jacobian(F, z), qz, qzz]
-        if second_order:  # row i: the Hessian of F_i, (nz·nz)
-            outputs.append(ca.vertcat(*[ca.reshape(ca.hessian(F[i], z)[0], 1, nz * nz) for i in range(nx)]))
-        mapped = ca.Function('stage_derivatives', [x, u, r, h], outputs).map(N)
-        Xs, Us, Rs, hs = ca.MX.sym('X', nx, N), ca.MX.sym('U', nu, N), ca.MX.sym('R', stage_data_size(ocp), N), ca.MX.sym('h')
-        self._derivatives = Compiled(ca.Function('derivatives', [Xs, Us, Rs, hs],
-                                                 mapped(Xs, Us, Rs, ca.repmat(hs, 1, N))), jit)
+        Xs, Us, Rs, hs = ca.MX.sym('X', nx, N + 1), ca.MX.sym('U', nu, N), ca.MX.sym('R', nr, N + 1), ca.MX.sym('h')
+        terminal = terminal_function(ocp)
+        _, g, H = terminal(Xs[:, N], Rs[:, N])
+        # The backward pass takes the nominal states and stage data, and differentiates each stage itself.
+        self.horizon = [Xs, Rs, hs], ca.vertcat(Xs[:, :N], Rs[:, :N], ca.repmat(hs, 1, N)), ca.vertcat(g, ca.vec(H))
         # One stage of the forward pass: the feedback law, clipped to the bounds, then the integrator.
         X, U, kff, K = ca.SX.sym('X', nx), ca.SX.sym('U', nu), ca.SX.sym('k', nu), ca.SX.sym('K', nu, nx)
         alpha, lo, hi = ca.SX.sym('alpha'), ca.SX.sym('lo', nu), ca.SX.sym('hi', nu)
@@ -88,39 +86,39 @@ class CasadiDerivatives:
                              [F_new, u_new, q_new])
         accumulated = closed.mapaccum('stages', N)
         x0, ks, Ks = ca.MX.sym('x0', nx), ca.MX.sym('k', nu, N), ca.MX.sym('K', nu * nx, N)
-        a, lo_, hi_, rN = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu), ca.MX.sym('rN', stage_data_size(ocp))
+        a, lo_, hi_ = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu)
         rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731
-        terminal = terminal_function(ocp)
-        Xn, Un, qn = accumulated(x0, Xs, Us, ks, Ks, Rs, rep(a), rep(hs), rep(lo_), rep(hi_))
-        self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, rN, a, hs, lo_, hi_],
-                                             [Xn, Un, ca.horzcat(qn, terminal(Xn[:, -1], rN)[0])]), jit)
-        self.terminal = Compiled(terminal, jit)
-        self.nx, self.nu, self.nz = nx, nu, nz
+        Xn, Un, qn = accumulated(x0, Xs[:, :N], Us, ks, Ks, Rs[:, :N], rep(a), rep(hs), rep(lo_), rep(hi_))
+        self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, a, hs, lo_, hi_],
+                                             [ca.horzcat(x0, Xn), Un, ca.horzcat(qn, terminal(Xn[:, -1], Rs[:, N])[0])]),
+                                 jit)
 
     def rollout(self, x0, X, U, k, K, alpha, R, h, u_lb, u_ub):
         """Stage by stage u_k = clip(U_k + α k_k + K_k (x_k - X_k)), x_{k+1} = F(x_k, u_k).
 
-        x0 (nx,); X (N+1, nx), U (N, nu) the nominal; k (N, nu), K (N, nu, nx); R (N+1, nr) references.
+        x0 (nx,); X (N+1, nx), U (N, nu) the nominal; k (N, nu), K (N, nu, nx); R (N+1, ·) stage data.
         Returns states (N+1, nx), controls (N, nu) and costs (N+1,): the N stage costs, then the terminal one.
         """
-        N = self.N
-        Xs, Us, q = self._rollout(x0, X[:N].T, U.T, k.T, K.transpose(0, 2, 1).reshape(N, -1).T, R[:N].T, R[N],
-                                  alpha, h, u_lb, u_ub)
-        return np.vstack([x0, Xs.T]), Us.T, q.ravel()
+        Ks = K.transpose(0, 2, 1).reshape(self.N, -1).T  # (nu·nx, N): each K_k column-major
+        Xs, Us, q = self._rollout(x0, X.T, U.T, k.T, Ks, R.T, alpha, h, u_lb, u_ub)
+        return Xs.T.copy(), Us.T.copy(), q[0].copy()
 
-    def derivatives(self, X, U, R, h) -> dict:
-        """Along the nominal (X (N+1, nx), U (N, nu)): fx (N, nx, nx), fu (N, nx, nu), lx (N, nx), lu (N, nu),
-        lxx (N, nx, nx), luu (N, nu, nu), lux (N, nu, nx) and, second order, fzz (N, nx, nz, nz)."""
-        N, nx, nz = self.N, self.nx, self.nz
-        out = self._derivatives(X[:N].T, U.T, R[:N].T, h)
-        Fz = out[0].reshape(nx, N, nz).transpose(1, 0, 2)
-        qz = out[1].T
-        qzz = out[2].reshape(nz, N, nz).transpose(1, 0, 2)
-        d = {'fx': Fz[:, :, :nx], 'fu': Fz[:, :, nx:], 'lx': qz[:, :nx], 'lu': qz[:, nx:],
-             'lxx': qzz[:, :nx, :nx], 'luu': qzz[:, nx:, nx:], 'lux': qzz[:, nx:, :nx]}
-        if self.second_order:
-            d['fzz'] = out[3].reshape(nx, N, nz, nz).transpose(1, 0, 2, 3)
-        return d
+    def expand(self, s, u, Vx):
+        """Stage derivatives for BackwardPass (see there) from the stage's data s = [x; r; h] (SX): exact, and
+        with second_order DDP's term, the Hessian of Vx'F in z = [x; u]."""
+        nx = self.nx
+        x, r, h = s[:nx], s[nx:-1], s[-1]
+        F, q = self._discrete(x, u, r, h)
+        z = ca.vertcat(x, u)
+        qzz, qz = ca.hessian(q, z)
+        Fz = ca.jacobian(F, z)
+        d = {'fx': Fz[:, :nx], 'fu': Fz[:, nx:], 'lx': qz[:nx], 'lu': qz[nx:], 'lxx': qzz[:nx, :nx],
+             'luu': qzz[nx:, nx:], 'lux': qzz[nx:, :nx]}
+        return d, ca.hessian(ca.dot(Vx, F), z)[0] if self.second_order else None
+
+    def nominal(self, X, U, R, h):
+        """The arrays of ``horizon``'s inputs for the nominal X (N+1, nx), U (N, nu) with stage data R (N+1, ·)."""
+        return X.T, R.T, h
 
     def flow(self, x, u, tau):
         """States reached from x (M, nx) under u (M, nu) held for tau (M,) [s]: (M, nx)."""

@@ -1,8 +1,8 @@
-"""CasADi functions compiled to machine code once, cached, and called on numpy arrays without copies.
+"""CasADi functions compiled to machine code once, cached, and called on numpy arrays.
 
 The C code CasADi generates for a function is compiled into a shared library under $NMPC_ROS_CACHE
 (nmpc_ros.solvers.cache_dir), keyed by the function's serialization, the CasADi version and the flags;
-later processes load it in milliseconds. It is called through ctypes with pointers to the numpy data:
+later processes load it in milliseconds. It is called through ctypes on numpy buffers (see Compiled):
 converting arrays to CasADi matrices and back costs more than the horizon-wide evaluation itself.
 """
 import ctypes
@@ -17,6 +17,7 @@ import numpy as np
 from ..solvers import writable_cache_dir
 
 FLAGS = ('-O2', '-shared', '-fPIC')
+IN_PLACE = 4096  # inputs of at least this many elements are read in place rather than copied
 
 
 def _dense(function: ca.Function) -> ca.Function:
@@ -45,9 +46,15 @@ def _library(function: ca.Function):
 
 
 class Compiled:
-    """Call ``function`` (dense inputs) on numpy arrays; returns its outputs as (rows, cols) arrays.
+    """Call ``function`` (dense inputs) on numpy arrays; returns its outputs as (rows, cols) arrays, this
+    instance's own buffers: the next call overwrites them (copy what you keep).
 
-    jit False: CasADi's own evaluation (no compiler needed, slower per call)."""
+    The compiled code holds the addresses of fixed input and output buffers, set once: an argument is
+    copied into its input's buffer, except a large column-major array, which is read in place, and the
+    same array as in the previous call, which is not even looked at again (e.g. the derivatives one
+    function returns and another takes). Taking a numpy array's address costs about a microsecond, more
+    than copying a small one. Not re-entrant (one set of buffers and work arrays per instance).
+    jit False: CasADi's own evaluation (no compiler needed, slower per call; fresh outputs)."""
 
     def __init__(self, function: ca.Function, jit: bool = True):
         for i in range(function.n_in()):
@@ -67,17 +74,35 @@ class Compiled:
         getattr(lib, f'{name}_work')(*[ctypes.byref(s) for s in sizes])
         self._iw = np.zeros(max(sizes[2].value, 1), dtype=np.int64)
         self._w = np.zeros(max(sizes[3].value, 1))
-        self._n_arg, self._n_res = max(sizes[0].value, len(self.shapes_in)), max(sizes[1].value, len(self.shapes_out))
+        self._work = self._iw.ctypes.data, self._w.ctypes.data
+        self._inputs = [np.zeros(s, order='F') for s in self.shapes_in]
+        self._held = list(self._inputs)  # the array each input reads
+        self._outputs = [np.zeros(s, order='F') for s in self.shapes_out]
+        self._arg = (ctypes.c_void_p * max(sizes[0].value, len(self.shapes_in)))(
+            *[a.ctypes.data for a in self._inputs])
+        self._res = (ctypes.c_void_p * max(sizes[1].value, len(self.shapes_out)))(
+            *[o.ctypes.data for o in self._outputs])
+
+    def _hold(self, i: int, a):
+        """Point input i at ``a``: in place if a large column-major array of its shape, else a copy."""
+        shape, buffer = self.shapes_in[i], self._inputs[i]
+        if type(a) is not np.ndarray or a.shape != shape:
+            a = np.asarray(a, dtype=float).reshape(shape, order='F')
+        elif a.size >= IN_PLACE and a.dtype == np.float64 and a.flags.f_contiguous:
+            self._arg[i], self._held[i] = a.ctypes.data, a
+            return
+        np.copyto(buffer, a)
+        if self._held[i] is not buffer:
+            self._arg[i], self._held[i] = buffer.ctypes.data, buffer
 
     def __call__(self, *args):
         if not self.jit:
             return [np.array(o).reshape(s) for o, s in zip(self.function.call([np.asarray(a, float) for a in args]),
                                                             self.shapes_out)]
-        arrays = [np.asfortranarray(np.asarray(a, dtype=float).reshape(s, order='F'))
-                  for a, s in zip(args, self.shapes_in)]
-        outputs = [np.empty(s, order='F') for s in self.shapes_out]
-        arg = (ctypes.c_void_p * self._n_arg)(*[a.ctypes.data for a in arrays])
-        res = (ctypes.c_void_p * self._n_res)(*[o.ctypes.data for o in outputs])
-        if self._eval(arg, res, self._iw.ctypes.data, self._w.ctypes.data, 0):
+        held = self._held
+        for i, a in enumerate(args):
+            if a is not held[i]:
+                self._hold(i, a)
+        if self._eval(self._arg, self._res, *self._work, 0):
             raise RuntimeError(f'{self.function.name()}: evaluation failed')
-        return outputs
+        return self._outputs

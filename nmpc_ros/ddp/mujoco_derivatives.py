@@ -13,6 +13,7 @@ import casadi as ca
 import mujoco
 import numpy as np
 
+from .backward_pass import stack, stacked
 from .casadi_derivatives import running_cost, stage_data_size, terminal_function
 from .compiled import Compiled
 
@@ -50,6 +51,7 @@ class MujocoDerivatives:
         self._cost = Compiled(ca.Function('stage_cost', [x, u, r], [L]).map(N), jit)
         self._cost_derivatives = Compiled(ca.Function('cost_derivatives', [x, u, r], [Lz, Lzz]).map(N), jit)
         self.terminal = Compiled(terminal_function(ocp), jit)
+        self.horizon, self.expand = stacked(m.nx, m.nu, N)
 
     @property
     def timestep(self) -> float:
@@ -86,8 +88,10 @@ class MujocoDerivatives:
         q = h * self._cost(Xs[:N].T, Us.T, R[:N].T)[0].ravel()
         return Xs, Us, np.append(q, self.terminal(Xs[N], R[N])[0].item())
 
-    def derivatives(self, X, U, R, h) -> dict:
-        """As CasadiDerivatives.derivatives (first order), the Jacobians by chain rule over each stage's steps."""
+    def nominal(self, X, U, R, h):
+        """The backward pass's inputs (see ``stacked``) along the nominal X (N+1, nx), U (N, nu) with stage data
+        R (N+1, ·): the stage derivatives, the Jacobians by chain rule over each stage's steps, and the
+        terminal value."""
         n, N, nx, nu = self.substeps(h), self.N, self.nx, self.nu
         nv = self.mj.nv
         A, B = np.zeros((N, n, 2 * nv, 2 * nv)), np.zeros((N, n, 2 * nv, nu))  # every step's Jacobians
@@ -108,8 +112,10 @@ class MujocoDerivatives:
         nz = nx + nu
         qz = h * Lz.T
         qzz = h * Lzz.reshape(nz, N, nz).transpose(1, 0, 2)
-        return {'fx': fx, 'fu': fu, 'lx': qz[:, :nx], 'lu': qz[:, nx:], 'lxx': qzz[:, :nx, :nx],
-                'luu': qzz[:, nx:, nx:], 'lux': qzz[:, nx:, :nx]}
+        d = {'fx': fx, 'fu': fu, 'lx': qz[:, :nx], 'lu': qz[:, nx:], 'lxx': qzz[:, :nx, :nx],
+             'luu': qzz[:, nx:, nx:], 'lux': qzz[:, nx:, :nx]}
+        _, Vx, Vxx = self.terminal(X[N], R[N])
+        return stack(d), np.concatenate([Vx.ravel(), Vxx.ravel(order='F')])
 
     def flow(self, x, u, tau):
         """States reached from x (M, nx) under u (M, nu) after tau (M,) [s], rounded down to whole timesteps."""

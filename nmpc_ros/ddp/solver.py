@@ -1,9 +1,10 @@
 """iLQR and DDP on the OCP discretized by its integrator, with box-constrained controls, a line search,
 Levenberg-Marquardt regularization and an augmented-Lagrangian outer loop for state bounds and the goal.
 
-One inner iteration: derivatives along the nominal (one call over the horizon), the backward pass, then
-the forward pass (one call per step length) with the feedback law; accepted when the cost falls by a
-fair share of the predicted decrease, else the step shrinks, and ρ grows when no step length works.
+One inner iteration: the backward pass along the nominal (one call over the horizon, differentiating each
+stage as it goes), then the forward pass (one call per step length) with the feedback law; accepted when
+the cost falls by a fair share of the predicted decrease, else the step shrinks, and ρ grows when no step
+length works.
 Where DDP's second-order terms make some Q_uu indefinite (far from a solution), that iteration uses
 iLQR's model before ρ is raised.
 """
@@ -81,9 +82,10 @@ class DDPSolver:
         self.ocp, self.N, self.method = ocp, N, method
         self.options = options or Options()
         self.transcription = Horizon(ocp, N, method, self.provider)
-        bounded = bool(np.any(np.isfinite(ocp.u_lb)) or np.any(np.isfinite(ocp.u_ub)))
-        self.backward = BackwardPass(ocp.model.nx, ocp.model.nu, N, second_order=method == 'ddp', bounded=bounded,
-                                     jit=jit)
+        self._lo, self._hi = np.asarray(ocp.u_lb, float), np.asarray(ocp.u_ub, float)
+        bounded = bool(np.any(np.isfinite(self._lo)) or np.any(np.isfinite(self._hi)))
+        self.backward = BackwardPass(ocp.model.nx, ocp.model.nu, N, self.provider.horizon, self.provider.expand,
+                                     bounded=bounded, jit=jit)
 
     def _bounds(self, goal_lb, goal_ub):
         """Bounds (N+1, nx) on the knot states: none at x0, hard state bounds after, the goal at x_N."""
@@ -124,13 +126,13 @@ class DDPSolver:
         start = time.perf_counter()
         h = T / N
         x0 = np.asarray(x0, float).reshape(-1)
-        R = stage_data(ocp, np.broadcast_to(np.zeros(ocp.nr) if reference is None else
-                                            np.asarray(reference, float).reshape(-1, ocp.nr), (N + 1, ocp.nr)))
+        R = np.ascontiguousarray(stage_data(ocp, np.broadcast_to(
+            np.zeros(ocp.nr) if reference is None else np.asarray(reference, float).reshape(-1, ocp.nr), (N + 1, ocp.nr))))
         al = AugmentedLagrangian(*self._bounds(goal_lb, goal_ub), opt.penalty)
         U = self._controls(T, guess, warm)
         nx, nu = ocp.model.nx, ocp.model.nu
         X, K = (np.zeros((N + 1, nx)), np.zeros((N, nu, nx))) if feedback is None else feedback
-        X, U, q = self.provider.rollout(x0, X, U, np.zeros((N, nu)), K, 0.0, R, h, ocp.u_lb, ocp.u_ub)
+        X, U, q = self.provider.rollout(x0, X, U, np.zeros((N, nu)), K, 0.0, R, h, self._lo, self._hi)
         budget = opt.max_iterations if max_iterations is None else max_iterations
         iterations, status, converged, policy = 0, '', False, None
         tolerance = opt.cost_tolerance if not al.active else max(opt.cost_tolerance, opt.first_cost_tolerance)
@@ -173,25 +175,18 @@ class DDPSolver:
 
     def _inner(self, x0, X, U, q, R, h, al, budget, tolerance, policy):
         """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged, last policy)."""
-        ocp, opt = self.ocp, self.options
+        opt = self.options
         J = self._total(X, q, al)
         rho, delta = 0.0, 1.0
         k_prev = None
         for it in range(max(budget, 0)):
-            d = self.provider.derivatives(X, U, R, h)
-            _, Vx, Vxx = self.provider.terminal(X[-1], R[-1])
-            Vx = Vx.ravel()
-            if al.active:
-                g_al, h_al = al.derivatives(X)
-                d['lx'] = d['lx'] + g_al[:-1]
-                d['lxx'] = d['lxx'] + h_al[:-1, :, None] * np.eye(ocp.model.nx)
-                Vx, Vxx = Vx + g_al[-1], Vxx + np.diag(h_al[-1])
+            nominal, terms, w2 = self.provider.nominal(X, U, R, h), al.derivatives(X), 1.0
             while True:
-                policy = self.backward(d, Vx, Vxx, U, ocp.u_lb, ocp.u_ub, rho, k_prev)
+                policy = self.backward(nominal, terms, U, self._lo, self._hi, rho, w2, k_prev)
                 if policy is not None:
                     break
-                if np.any(d.get('fzz', 0)):  # DDP's second-order terms made Q_uu indefinite: iLQR's model here
-                    d['fzz'] = np.zeros_like(d['fzz'])
+                if self.method == 'ddp' and w2:  # DDP's second-order terms made Q_uu indefinite: iLQR's model here
+                    w2 = 0.0
                     continue
                 delta = max(2.0, 2.0 * delta)
                 rho = max(opt.rho_min, rho * delta)
@@ -201,7 +196,7 @@ class DDPSolver:
             if -policy.expected(1.0) <= tolerance * (1 + abs(J)):
                 return X, U, q, it, '', True, policy
             for alpha in STEP_LENGTHS:
-                Xn, Un, qn = self.provider.rollout(x0, X, U, policy.k, policy.K, alpha, R, h, ocp.u_lb, ocp.u_ub)
+                Xn, Un, qn = self.provider.rollout(x0, X, U, policy.k, policy.K, alpha, R, h, self._lo, self._hi)
                 Jn = self._total(Xn, qn, al)
                 if np.isfinite(Jn) and (J - Jn) >= -opt.accept * policy.expected(alpha):
                     break
