@@ -84,6 +84,33 @@ def unicycle_ocp() -> OCP:
                quadratic_terminal([0.5 * wx ** 2] * 3 + [0.0]), nr=6, terminal_constraint=False)
 
 
+def split(solver, x0, T, repeats) -> str:
+    """Where one solve's CPU time goes (mean of ``repeats``): the backward passes (each differentiates the
+    stages as it sweeps), the rollouts (the line search's forward passes) and the rest (Python)."""
+    spent = {'backward passes': [0, 0.0], 'rollouts': [0, 0.0]}
+
+    def timed(name, fn):
+        def call(*args):
+            start = time.process_time()
+            out = fn(*args)
+            spent[name][0] += 1
+            spent[name][1] += time.process_time() - start
+            return out
+        return call
+    backward = solver.backward
+    solver.backward = timed('backward passes', backward)
+    solver.provider.rollout = timed('rollouts', solver.provider.rollout)
+    start = time.process_time()
+    for _ in range(repeats):
+        solver.solve(x0, T=T)
+    total = time.process_time() - start
+    solver.backward = backward
+    del solver.provider.rollout
+    parts = [f'{calls / repeats:.0f} {name} {1e3 * t / repeats:.3f} ms' for name, (calls, t) in spent.items()]
+    rest = total - sum(t for _, t in spent.values())
+    return f'{1e3 * total / repeats:.3f} ms CPU: {", ".join(parts)}, the rest (Python) {1e3 * rest / repeats:.3f} ms'
+
+
 def unicycle(repeats):
     ocp = unicycle_ocp()
     rows = []
@@ -108,6 +135,8 @@ def unicycle(repeats):
             cases[f'ours {method}'] = (lambda s: lambda: (lambda t: (t.cost, t.iterations, t.success))(
                 s.solve(x0, T=N * DT)))(solver)
         results = interleaved(cases, repeats)
+        if N == 100:
+            where = split(ours['ddp'][0], x0, N * DT, 10 * repeats)
         _, ref_wall, ref_cpu = results['crocoddyl fddp']
         ref_cost = results['crocoddyl fddp'][0][0]
         for name, (out, t, c) in results.items():
@@ -126,6 +155,7 @@ def unicycle(repeats):
     ours100 = next(r for r in rows if r[0] == 100 and r[1] == 'ours ddp')
     print(f'target: ours ddp within {TARGET_UNICYCLE:g}x of Crocoddyl at N = 100: {ours100[8]:.1f}x CPU time '
           f'({"met" if ours100[8] <= TARGET_UNICYCLE else "NOT met"}), {ours100[7]:.1f}x wall time')
+    print(f'where ours ddp spends one solve at N = 100 ({ours100[4]} iterations): {where}')
     return bad
 
 

@@ -127,9 +127,10 @@ class BackwardPass:
         V = V0 + ca.vertcat(al[:nx, N], ca.vec(ca.diag(al[nx:, N])))  # the bounds' term at x_N
         _, k, K, dV1, dV2, ok, Ku = stages(V, S[:, rev], al[:, rev], U[:, rev], rep(lo), rep(hi), rep(rho),
                                            rep(w2), k0[:, rev])
+        finite = ca.mmin(ca.fabs(ca.vertcat(k, K)) < ca.inf)  # 0 if some gain is NaN or infinite
         self._sweep = Compiled(ca.Function('sweep', inputs + [al, U, lo, hi, rho, w2, k0],
-                                           [k[:, rev], K[:, rev], ca.sum2(dV1), ca.sum2(dV2), ca.mmin(ok),
-                                            Ku[:, rev]]), jit)
+                                           [k[:, rev], K[:, rev], ca.sum2(dV1), ca.sum2(dV2),
+                                            ca.fmin(ca.mmin(ok), finite), Ku[:, rev]]), jit)
 
     def __call__(self, nominal, al, U, u_lb, u_ub, rho: float, w2: float = 1.0, k_warm=None):
         """The policy for the nominal (the arrays of the horizon's inputs), the bounds' terms al (N+1, 2nx:
@@ -139,7 +140,7 @@ class BackwardPass:
         N, nx, nu = self.N, self.nx, self.nu
         k0 = self._no_warm if k_warm is None else k_warm
         k, K, dV1, dV2, ok, Ku = self._sweep(*nominal, al.T, U.T, u_lb, u_ub, rho, w2, k0.T)
-        if not ok[0, 0] > 0.5 or not (np.all(np.isfinite(k)) and np.all(np.isfinite(K))):
+        if not ok[0, 0] > 0.5:
             return None
         gains = lambda G: G.T.copy().reshape(N, nx, nu).transpose(0, 2, 1)  # noqa: E731  (nu·nx, N) -> (N, nu, nx)
         return Policy(k.T.copy(), gains(K), float(dV1[0, 0]), float(dV2[0, 0]), gains(Ku))

@@ -86,12 +86,17 @@ class Compiled:
     def _hold(self, i: int, a):
         """Point input i at ``a``: in place if a large column-major array of its shape, else a copy."""
         shape, buffer = self.shapes_in[i], self._inputs[i]
-        if type(a) is not np.ndarray or a.shape != shape:
-            a = np.asarray(a, dtype=float).reshape(shape, order='F')
-        elif a.size >= IN_PLACE and a.dtype == np.float64 and a.flags.f_contiguous:
-            self._arg[i], self._held[i] = a.ctypes.data, a
-            return
-        np.copyto(buffer, a)
+        if type(a) is float and shape == (1, 1):
+            buffer[0, 0] = a
+        elif type(a) is np.ndarray and a.shape == shape:
+            if a.size >= IN_PLACE and a.dtype == np.float64 and a.flags.f_contiguous:
+                self._arg[i], self._held[i] = a.ctypes.data, a
+                return
+            np.copyto(buffer, a)
+        elif type(a) is np.ndarray and a.shape == shape[:1] and shape[1] == 1:
+            buffer[:, 0] = a
+        else:
+            np.copyto(buffer, np.asarray(a, dtype=float).reshape(shape, order='F'))
         if self._held[i] is not buffer:
             self._arg[i], self._held[i] = buffer.ctypes.data, buffer
 

@@ -109,8 +109,8 @@ class DDPSolver:
             knots = np.linspace(0.0, T, N + 1)[:N]
             U = np.stack([np.interp(knots, t, col) for col in np.atleast_2d(u).T], axis=1)
         else:
-            U = np.zeros((N, ocp.model.nu))
-        return np.clip(np.nan_to_num(U), ocp.u_lb, ocp.u_ub)
+            return np.clip(np.zeros((N, ocp.model.nu)), self._lo, self._hi)
+        return np.clip(np.nan_to_num(U), self._lo, self._hi)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
               max_iterations: int = None, feedback=None) -> Trajectory:
