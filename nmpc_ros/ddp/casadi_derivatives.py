@@ -89,9 +89,9 @@ class CasadiDerivatives:
         a, lo_, hi_ = ca.MX.sym('alpha'), ca.MX.sym('lo', nu), ca.MX.sym('hi', nu)
         rep = lambda v: ca.repmat(v, 1, N)  # noqa: E731
         Xn, Un, qn = accumulated(x0, Xs[:, :N], Us, ks, Ks, Rs[:, :N], rep(a), rep(hs), rep(lo_), rep(hi_))
+        q_all = ca.horzcat(qn, terminal(Xn[:, -1], Rs[:, N])[0])
         self._rollout = Compiled(ca.Function('rollout', [x0, Xs, Us, ks, Ks, Rs, a, hs, lo_, hi_],
-                                             [ca.horzcat(x0, Xn), Un, ca.horzcat(qn, terminal(Xn[:, -1], Rs[:, N])[0])]),
-                                 jit)
+                                             [ca.horzcat(x0, Xn), Un, q_all]), jit)
 
     def rollout(self, x0, X, U, k, K, alpha, R, h, u_lb, u_ub):
         """Stage by stage u_k = clip(U_k + α k_k + K_k (x_k - X_k)), x_{k+1} = F(x_k, u_k).

@@ -17,7 +17,7 @@ import numpy as np
 from ..solvers import writable_cache_dir
 
 FLAGS = ('-O2', '-shared', '-fPIC')
-IN_PLACE = 4096  # inputs of at least this many elements are read in place rather than copied
+IN_PLACE = 4096  # elements: a larger input costs more to copy than its address to take
 
 
 def _dense(function: ca.Function) -> ca.Function:
@@ -49,11 +49,11 @@ class Compiled:
     """Call ``function`` (dense inputs) on numpy arrays; returns its outputs as (rows, cols) arrays, this
     instance's own buffers: the next call overwrites them (copy what you keep).
 
-    The compiled code holds the addresses of fixed input and output buffers, set once: an argument is
-    copied into its input's buffer, except a large column-major array, which is read in place, and the
-    same array as in the previous call, which is not even looked at again (e.g. the derivatives one
-    function returns and another takes). Taking a numpy array's address costs about a microsecond, more
-    than copying a small one. Not re-entrant (one set of buffers and work arrays per instance).
+    The compiled code is given the addresses of fixed input and output buffers once: an argument is
+    copied into its input's buffer (taking a numpy array's address costs about a microsecond, more than
+    copying a small array), except a column-major array of the input's shape and at least IN_PLACE
+    elements, which is read in place (passed again, the same array costs nothing). Not re-entrant (one
+    set of buffers and work arrays per instance).
     jit False: CasADi's own evaluation (no compiler needed, slower per call; fresh outputs)."""
 
     def __init__(self, function: ca.Function, jit: bool = True):

@@ -126,8 +126,8 @@ class DDPSolver:
         start = time.perf_counter()
         h = T / N
         x0 = np.asarray(x0, float).reshape(-1)
-        R = np.ascontiguousarray(stage_data(ocp, np.broadcast_to(
-            np.zeros(ocp.nr) if reference is None else np.asarray(reference, float).reshape(-1, ocp.nr), (N + 1, ocp.nr))))
+        reference = np.zeros(ocp.nr) if reference is None else np.asarray(reference, float).reshape(-1, ocp.nr)
+        R = np.ascontiguousarray(stage_data(ocp, np.broadcast_to(reference, (N + 1, ocp.nr))))
         al = AugmentedLagrangian(*self._bounds(goal_lb, goal_ub), opt.penalty)
         U = self._controls(T, guess, warm)
         nx, nu = ocp.model.nx, ocp.model.nu
