@@ -243,7 +243,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.repeats < 3:
         ap.error('--repeats: at least 3 (medians)')
-    print(versions(['crocoddyl', 'casadi', 'numpy']), f'| load {os.getloadavg()[0]:.2f}')
+    print(versions(['crocoddyl', 'casadi', 'numpy']), f'| load {os.getloadavg()[0]:.2f} | threads {THREADS}')
     bad = unicycle(args.repeats) + cartpole(args.repeats)
     for b in bad:
         print('FAILED:', b)
