@@ -71,7 +71,7 @@ class CasadiDerivatives:
         self._discrete = lambda x_, u_, r_, h_: step(lambda y, v: (m.f(y, v), L(y, v, r_)), x_, u_, h_, steps)
         F, q = self._discrete(x, u, r, h)
         flow, _ = step(lambda x_, u_: (m.f(x_, u_), 0), x, u, h, steps)
-        self._flow = ca.Function('flow', [x, u, h], [flow])
+        self._flow = Compiled(ca.Function('flow', [x, u, h], [flow]).map(N + 1), jit)  # N + 1 points a call
         Xs, Us, Rs, hs = ca.MX.sym('X', nx, N + 1), ca.MX.sym('U', nu, N), ca.MX.sym('R', nr, N + 1), ca.MX.sym('h')
         terminal = terminal_function(ocp)
         _, g, H = terminal(Xs[:, N], Rs[:, N])
@@ -121,5 +121,10 @@ class CasadiDerivatives:
         return X.T, R.T, h
 
     def flow(self, x, u, tau):
-        """States reached from x (M, nx) under u (M, nu) held for tau (M,) [s]: (M, nx)."""
-        return np.array(self._flow.map(len(tau))(x.T, u.T, np.asarray(tau)[None, :])).T
+        """States reached from x (M, nx) under u (M, nu) held for tau (M,) [s]: (M, nx). One compiled call
+        per N + 1 points (the last call's points padded with copies of the last one)."""
+        M, n = len(tau), self.N + 1
+        x, u, tau = (np.pad(np.asarray(a, float), [(0, -M % n)] + [(0, 0)] * (np.ndim(a) - 1), mode='edge')
+                     for a in (x, u, tau))
+        return np.vstack([self._flow(x[i:i + n].T, u[i:i + n].T, tau[i:i + n])[0].T.copy()
+                          for i in range(0, len(tau), n)])[:M]
