@@ -124,7 +124,7 @@ class CasadiDerivatives:
         """States reached from x (M, nx) under u (M, nu) held for tau (M,) [s]: (M, nx). One compiled call
         per N + 1 points (the last call's points padded with copies of the last one)."""
         M, n = len(tau), self.N + 1
-        x, u, tau = (np.pad(np.asarray(a, float), [(0, -M % n)] + [(0, 0)] * (np.ndim(a) - 1), mode='edge')
-                     for a in (x, u, tau))
+        points = np.minimum(np.arange(-(-M // n) * n), M - 1)  # M rounded up to whole calls
+        x, u, tau = (np.asarray(a, float)[points] for a in (x, u, tau))
         return np.vstack([self._flow(x[i:i + n].T, u[i:i + n].T, tau[i:i + n])[0].T.copy()
                           for i in range(0, len(tau), n)])[:M]
