@@ -5,6 +5,10 @@ a terminal cost), starting at the measured state, warm-started by the previous s
 the time elapsed since it was computed (the control period need not equal dt). Schemes: a full solve
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
 with the previous primal and dual solution; 'codegen': the same step generated to C and loaded).
+
+A full solve runs in a child process (solver_process) and is abandoned after ``state_timeout`` s: a
+command computed later would come from a state the supervisor already calls stale, and fatrop can loop
+for ever (README "Bad input"). An abandoned step fails like any failed solve, and the next starts cold.
 """
 import threading
 from dataclasses import dataclass, replace
@@ -13,6 +17,7 @@ import numpy as np
 
 from .. import problems, transcription
 from ..codegen import library
+from ..solver_process import SolveAbandoned, SolverProcess
 from ..solvers import OCPSolver, merge
 
 # One SQP iteration per step; the QP solver is capped too (an uncapped qrqp took ~90 ms on a few steps).
@@ -40,7 +45,8 @@ class NMPC:
     solver, solver_options, method, integrator, feasible_tolerance...). A solve that stops short of
     convergence (the iteration limit) still counts when its point is feasible to ``feasible_tolerance``:
     a dynamically consistent plan from the measured state, only not optimal (as a real-time iteration).
-    Any finite last iterate warm-starts the next step; ``reset`` forgets it (a cold start)."""
+    Any finite last iterate warm-starts the next step; ``reset`` forgets it (a cold start), as does an
+    abandoned solve. ``close`` stops the solver process."""
 
     def __init__(self, model, params: dict, N: int, dt: float, method: str = 'multiple_shooting'):
         self.model, self.N, self.dt = model, N, dt
@@ -50,6 +56,7 @@ class NMPC:
                                   degree=params['radau_degree'])
         self.backend, self.options = params['solver'], problems.solver_options(params)
         self.rti = self.backend in ('rti', 'codegen')
+        self.deadline = params['state_timeout']
         self.cflags = None
         if self.backend == 'codegen':
             self.options, self.cflags = library.split_options(self.options)
@@ -66,7 +73,15 @@ class NMPC:
         solver = OCPSolver(tr, backend, nlpsol_options)
         if self.backend == 'codegen':
             solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)
+        elif not self.rti:  # (one SQP iteration with a capped QP is bounded by itself)
+            solver.solver = SolverProcess(solver.solver, self.deadline)
         return solver
+
+    def close(self):
+        """Stop the solver processes (a next step would start them again)."""
+        _stop(self.solver)
+        if self.rebuilt is not None:
+            _stop(self.rebuilt[0])
 
     def set_options(self, changes: dict, done=None):
         """Rebuild the solver with ``changes`` merged into its options, in a background thread (the current
@@ -110,15 +125,21 @@ class NMPC:
         """Solve from state x (nx,) measured at time t [s] for references x_ref (N+1, nx), u_ref (N+1, nu) at
         the horizon's knots (t None: one dt after the previous step)."""
         if self.rebuilt is not None:
+            _stop(self.solver)
             (self.solver, self.options), self.rebuilt = self.rebuilt, None
         reference = np.hstack([x_ref, u_ref])
         prev, T = self.previous, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
-        if prev is None or not 0 <= t - self.previous_t < T:
-            guess = ([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
-            sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
-        else:
-            sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
+        try:
+            if prev is None or not 0 <= t - self.previous_t < T:
+                guess = ([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
+                sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
+            else:
+                sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
+        except SolveAbandoned as e:
+            self.previous = None
+            return StepResult(np.full(self.model.nu, np.nan), False, str(e), 0, self.deadline, np.nan, None,
+                              converged=False)
         finite = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x))
         usable = not sol.success and sol.violation <= self.feasible_tol  # stopped early at a feasible point
         ok = finite and (sol.success or self.rti or usable)
@@ -127,3 +148,9 @@ class NMPC:
         status = f'{sol.status}: stopped at a feasible iterate (violation {sol.violation:.1e})' if usable else sol.status
         return StepResult(sol.u[0].copy(), bool(ok), status, sol.iterations, sol.solve_time, sol.cost,
                           sol if ok else None, converged=bool(sol.success or self.rti))
+
+
+def _stop(solver: OCPSolver):
+    """Stop the solver process of ``solver``, if it has one."""
+    if isinstance(solver.solver, SolverProcess):
+        solver.solver.close()

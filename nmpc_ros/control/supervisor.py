@@ -234,6 +234,10 @@ class ControlLoop:
     def _safe(self, why: str, level: str = 'ERROR') -> Command:
         return Command(self.safe.copy(), level, why)
 
+    def close(self):
+        """Stop what runs beside the loop (the NMPC's solver process); a next step would start it again."""
+        getattr(self.nmpc, 'close', lambda: None)()
+
     def deadline_missed(self):
         self.window.misses += 1
 

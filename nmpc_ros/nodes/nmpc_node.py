@@ -344,10 +344,11 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 self.get_logger().error(why, throttle_duration_sec=1.0)
 
     def close(self):
-        """Stop the watchdog thread (runner calls this before the node is destroyed)."""
+        """Stop the watchdog thread and the solver process (runner calls this before the node is destroyed)."""
         if self.loop is not None:
             self.watchdog_stop.set()
             self.watchdog.join(2.0)
+            self.loop.close()
 
     def on_report(self):
         if self.last_level is None:
