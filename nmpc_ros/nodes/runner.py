@@ -4,6 +4,12 @@ rclpy's own signal handler would shut the context down while callbacks and node 
 publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
 sees it and stops the node in order: its threads (``close``), the executor, the node, the context.
+
+A callback that does not return (a solve stuck in C code) would keep that loop from ever seeing the flag,
+and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
+thread of its own (through ``signal.set_wakeup_fd``, written by the C-level handler at once), which gives
+the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the node itself (``close``,
+node, context) and exits with code 1.
 """
 import os
 import signal
@@ -18,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 from .. import dds
 
 SIGNAL_POLL_S = 0.1
+STOP_GRACE_S = 0.8   # [s] after SIGINT/SIGTERM, an orderly stop not done by then is cut short (exit code 1)
 
 
 def run(make_node, args=None, threads: int = 1) -> int:
@@ -29,17 +36,23 @@ def run(make_node, args=None, threads: int = 1) -> int:
     start-up: its message goes to stderr and the exit code is 2. A callback that raises while the node
     runs (ours, or rclpy's, e.g. an invalid lifecycle transition) is logged as ERROR; the node runs on.
     """
-    stop = threading.Event()
+    stop, finishing, built = threading.Event(), threading.Event(), []
     dds.apply(os.environ)  # loopback-only DDS unless the user chose otherwise (nmpc_ros.dds)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    wake_read, wake_write = os.pipe()
+    os.set_blocking(wake_write, False)
+    signal.set_wakeup_fd(wake_write)
+    threading.Thread(target=_stop_if_stuck, args=(wake_read, stop, finishing, built), name='runner_stop',
+                     daemon=True).start()
     try:
         node = make_node()
     except (ValueError, FileNotFoundError) as e:
         print(f'[FATAL] {e}', file=sys.stderr, flush=True)
         rclpy.try_shutdown()
         return 2
+    built.append(node)
     executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -53,12 +66,44 @@ def run(make_node, args=None, threads: int = 1) -> int:
     except ExternalShutdownException:
         pass
     finally:
+        finishing.set()
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
+    """Wait for SIGINT/SIGTERM (their numbers arrive on ``wake_read``) and give the main thread STOP_GRACE_S
+    to stop the node (``finishing`` is set when it has begun to). If it has not begun, the node is stopped
+    from here (``close``, the node, the context) and the process exits with code 1; while the node is
+    still being built (``built`` empty: e.g. a solver compiling) the main thread keeps its chance."""
+    while os.read(wake_read, 1)[0] not in (signal.SIGINT, signal.SIGTERM):
+        pass
+    stop.set()  # (the Python-level handler has not run if the main thread is stuck in C code)
+    while not finishing.wait(STOP_GRACE_S):
+        if built:
+            break
+    else:
+        return  # the main thread stops the node (its own teardown gets no deadline)
+    print(f'[nmpc_ros] a callback has not returned {STOP_GRACE_S:g} s after the signal: stopping the node '
+          'without it, exit code 1', file=sys.stderr, flush=True)
+    teardown = threading.Thread(target=_teardown, args=(built[0],), daemon=True)
+    teardown.start()
+    teardown.join(STOP_GRACE_S)
+    os._exit(1)
+
+
+def _teardown(node):
+    """What the main thread's ``finally`` does, for a node whose main thread is stuck in a callback."""
+    for part in ('close', 'destroy_node'):
+        try:
+            getattr(node, part, lambda: None)()
+        except Exception as e:  # a half-stopped node: go on to the rest
+            print(f'[nmpc_ros] {part} failed: {e}', file=sys.stderr, flush=True)
+    rclpy.try_shutdown()
 
 
 def main_for(make_node, threads: int = 1):
