@@ -56,7 +56,7 @@ def test_fatrop_does_not_return_from_the_stall_state(loop):
 def test_a_step_from_the_stall_state_is_bounded_and_the_next_one_solves(loop):
     c, _ = timed_step(loop, 0.0, np.array([0.0, 3.0, 0.0, 0.0]))
     assert c.level == 'OK', c.message
-    loop.nmpc.reset()  # STALL stalls from a cold start (an abandoned step leaves the next one cold too)
+    loop.nmpc.reset()  # STALL stalls from a cold start (and an abandoned step leaves no warm start)
     deadline = loop.p['state_timeout']
     for k in range(1, 4):  # the same stall every time, and every time bounded
         c, took = timed_step(loop, 0.02 * k, STALL)

@@ -8,7 +8,8 @@ with the previous primal and dual solution; 'codegen': the same step generated t
 
 A full solve runs in a child process (solver_process) and is abandoned after ``state_timeout`` s: a
 command computed later would come from a state the supervisor already calls stale, and fatrop can loop
-for ever (README "Bad input"). An abandoned step fails like any failed solve, and the next starts cold.
+for ever (README "Bad input"). An abandoned step fails like any failed solve (no iterate to continue from:
+the next one starts from the same warm start, moved on).
 """
 import threading
 from dataclasses import dataclass, replace
@@ -45,8 +46,8 @@ class NMPC:
     solver, solver_options, method, integrator, feasible_tolerance...). A solve that stops short of
     convergence (the iteration limit) still counts when its point is feasible to ``feasible_tolerance``:
     a dynamically consistent plan from the measured state, only not optimal (as a real-time iteration).
-    Any finite last iterate warm-starts the next step; ``reset`` forgets it (a cold start), as does an
-    abandoned solve. ``close`` stops the solver process."""
+    Any finite last iterate warm-starts the next step; ``reset`` forgets it (a cold start). ``close`` stops
+    the solver process."""
 
     def __init__(self, model, params: dict, N: int, dt: float, method: str = 'multiple_shooting'):
         self.model, self.N, self.dt = model, N, dt
@@ -136,8 +137,7 @@ class NMPC:
                 sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
             else:
                 sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
-        except SolveAbandoned as e:
-            self.previous = None
+        except SolveAbandoned as e:  # a failed solve without an iterate: the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, str(e), 0, self.deadline, np.nan, None,
                               converged=False)
         finite = np.all(np.isfinite(sol.u)) and np.all(np.isfinite(sol.x))
