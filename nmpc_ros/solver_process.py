@@ -64,6 +64,8 @@ class SolverProcess:
             self._conn.close()
             self._pid, self._conn = None, None
 
+    __del__ = close  # a solver dropped without close() (e.g. a test's controller) takes its child along
+
     def _fork(self):
         ours, theirs = socket.socketpair()
         parent = os.getpid()

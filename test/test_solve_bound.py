@@ -8,6 +8,7 @@ compute_search_dir has no upper limit; seen in gdb: solve_in_place returns INDEF
 within one call). No fatrop option bounds it, so the solve runs in a child process that is killed at the
 deadline (nmpc_ros/solver_process.py).
 """
+import gc
 import os
 import signal
 import subprocess
@@ -108,6 +109,15 @@ def running(pid: int) -> bool:
         return open(f'/proc/{pid}/stat').read().rsplit(')', 1)[1].split()[0] != 'Z'
     except FileNotFoundError:
         return False
+
+
+def test_a_dropped_solver_process_takes_its_child_along():
+    proc = SolverProcess(Sleeper(), deadline=1.0)
+    proc(x0=[0.0, 1.0])
+    child = proc._pid
+    del proc
+    gc.collect()
+    assert not running(child)
 
 
 def test_the_child_dies_with_its_parent():
