@@ -6,9 +6,9 @@ N = 10 ... 200 for fatrop, ipopt and the real-time iteration (rti), with the log
 Each case is config/cartpole.yaml's controller (multiple shooting, RK4, dt = 0.05 s: the horizon's length
 grows with N) closed around the RK4 model for S steps (default 40) from a tilt of 0.3 rad off upright
 (balancing: every N gives the same task and the same active constraints); the figure is the median solver
-time (the nlpsol call) over the steps after the first. The solvers run uncompiled (CasADi's virtual
-machine, no JIT): the scaling with N is the point, not the absolute time (JIT gives ~3x at N = 40). The
-slope is a least-squares fit of log(time) against log(N): 1 is linear in N (a stage-structured solver),
+time (the nlpsol call) over the steps after the first. Each solver runs with the configuration's options:
+fatrop JIT-compiled (a first run compiles one solver per N, minutes in all, then cached), ipopt and rti on
+CasADi's virtual machine. The slope is a least-squares fit of log(time) against log(N): 1 is linear in N (a stage-structured solver),
 ipopt with MUMPS on the sparse KKT system is also close to linear on a chain like this, a dense
 factorization would be 3.
 """
@@ -30,15 +30,14 @@ from nmpc_ros import integrators, problems  # noqa: E402
 from nmpc_ros.control import settings  # noqa: E402
 from nmpc_ros.control.nmpc import NMPC  # noqa: E402
 
-SOLVERS = {'fatrop': {'jit': False, 'fatrop': {'max_iter': 50}}, 'ipopt': {'ipopt': {'max_iter': 100}}, 'rti': {}}
+SOLVERS = ('fatrop', 'ipopt', 'rti')
 TILT = 0.3  # [rad] off upright at the start of every run
 
 
 def per_step_ms(solver: str, n: int, steps: int) -> tuple:
     """(median solver time [ms] after the first step, median iterations, final |θ - π| [rad]) of a closed
     loop at horizon n."""
-    p = settings.configured('cartpole', solver=solver, horizon_steps=n,
-                            solver_options={solver: SOLVERS[solver]} if SOLVERS[solver] else {})
+    p = settings.configured('cartpole', solver=solver, horizon_steps=n)
     model = problems.model_of(p)
     ctrl = NMPC(model, p, n, p['dt'])
     x_ref, u_ref = np.tile(p['setpoint'], (n + 1, 1)), np.zeros((n + 1, model.nu))
@@ -66,7 +65,7 @@ def main():
     args = ap.parse_args()
     started = time.perf_counter()
     print(f'load average at start: {"/".join(f"{v:.2f}" for v in os.getloadavg())} (2 cores); {args.steps} '
-          f'steps per case from a {TILT} rad tilt, uncompiled solvers')
+          f'steps per case from a {TILT} rad tilt')
     print(f'{"solver":8} ' + ' '.join(f'N={n:<7}' for n in args.horizons) + '  slope   (median ms per step)')
     table = {}
     for solver in SOLVERS:
