@@ -101,6 +101,7 @@ def replay(mjcf, plan):
     return np.concatenate([s.position, s.velocity])
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_mujoco_derivatives_plan_the_swing_up_the_simulator_follows(record_property):
     """The slow test of this file: ~10 s on a quiet machine (~200 iLQR iterations of 2000 mjd_transitionFD calls)."""
     casadi = planner_for('cartpole').plan(method='ddp')

@@ -31,6 +31,7 @@ def test_plan_service_and_cli_give_the_same_ddp_plan(ros, tmp_path):
     assert not bad.success and 'free_final_time' in bad.message
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_ilqr_closed_loop_swings_up_and_balances(ros, tmp_path, record_property):
     """From hanging rest: |theta - pi| < 0.05 within 5 s of the first command and for >= 3 s after, every
     command finite and within |u| <= 20 N (about 20 s: 12 s of simulation plus start-up)."""

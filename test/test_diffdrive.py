@@ -142,6 +142,7 @@ def test_stale_odom_gives_zero_twist_and_error(ros, spawn):
 
 
 # -- the closed loop -------------------------------------------------------------------------------
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_figure_eight_tracked_in_mujoco(tmp_path, record_property):
     """sim_node + planner_node (flatness) + nmpc_node (track, /odom -> /cmd_vel): the 20 s 2 m x 1 m
     figure-eight at <= 0.5 m/s with RMS position error < 5 cm. Costs about 35 s."""

@@ -15,6 +15,8 @@ from nmpc_ros.verification import funnel, roa, settings, simulation
 from nmpc_ros.verification.lqr_tree import Tree
 from rosproc import REPO, Process, cli, node_argv, run
 
+pytestmark = pytest.mark.slow   # the whole module: `make test-slow` (CI runs it); its tree fixture alone takes ~25 s
+
 PENDULUM_YAML = REPO / 'config' / 'pendulum.yaml'
 COMMANDS = '/effort_controller/commands'
 STARTS = {'hanging at rest': [0.0, 0.0], 'theta 2 rad moving away': [2.0, -2.0], 'theta_dot -6': [0.0, -6.0]}
@@ -39,8 +41,7 @@ def tree_file(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize('name', [n if n == 'hanging at rest' else pytest.param(n, marks=pytest.mark.slow)
-                                  for n in STARTS])   # the other two starts: `make test-slow` (CI runs both)
+@pytest.mark.parametrize('name', list(STARTS))
 def test_lqr_tree_mode_swings_up_and_holds(ros, tmp_path, tree_file, name, record_property):
     q, v = STARTS[name]
     summary = tmp_path / 'summary.json'

@@ -28,6 +28,7 @@ def endpoints(ros, topic) -> set:
     return {(i.node_namespace, i.node_name) for i in infos if i.node_name != ros.node.get_name()}
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_two_namespaced_cartpoles_balance_without_cross_talk(ros, spawn, tmp_path):
     launches = {ns: spawn(cli('launch', '--namespace', ns, '--nodes', 'sim', 'nmpc', '--duration', 8,
                               '--set', f'sim_node.initial_qpos={start}', '--summary', tmp_path / f'{ns}.json',

@@ -17,7 +17,7 @@ from rosproc import CARTPOLE_YAML, Process, cli, node_argv, run
 COMMANDS = '/effort_controller/commands'
 
 
-@pytest.mark.parametrize('mode', ['setpoint', 'track', 'tvlqr'])
+@pytest.mark.parametrize('mode', ['setpoint', 'track', pytest.param('tvlqr', marks=pytest.mark.slow)])  # slow: `make test-slow`
 def test_closed_loop_swings_up_and_balances(ros, tmp_path, mode, record_property):
     """From hanging rest: |theta - pi| < 0.05 within 5 s of the first command and for >= 3 s after, with
     every command on the topic finite and within |u| <= 20 N; the whole final state at the goal (after
@@ -214,6 +214,7 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_setpoint_swing_up_holds_under_cpu_load(ros, spawn, tmp_path, record_property):
     """Issue 7.4: with one of the two cores kept busy, the setpoint swing-up still settles within 5 s,
     keeps the cart within its bound |x| <= 2 m, swings the same way as without load (up through +pi:

@@ -18,7 +18,8 @@ RUNS = {   # robot: launch duration [s] from the first command (its task, and ti
 }
 
 
-@pytest.mark.parametrize('robot', sorted(RUNS))
+@pytest.mark.parametrize('robot', [pytest.param(r, marks=pytest.mark.slow) if r == 'acrobot' else r
+                                   for r in sorted(RUNS)])   # slow: `make test-slow` (CI runs it)
 def test_robot_closes_the_loop(tmp_path, robot, record_property):
     summary = tmp_path / 'summary.json'
     launch = Process(cli('launch', '--robot', robot, '--duration', RUNS[robot], '--out', tmp_path,

@@ -77,6 +77,7 @@ def test_the_transverse_lqr_converges_to_the_orbit_in_mujoco(setup, pole_mass_sc
     assert (tmp_path / 'portrait.png').stat().st_size > 10000
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
     """`nmpc-ros launch --mode vhc`: sim_node starts upright on the constraint, nmpc_node (vhc) pumps the
     pole out to the orbit over DDS; the last 3 s oscillate with the configured amplitude on x ≈ Φ(θ), every
