@@ -19,7 +19,9 @@ from test_ros2_lookup import launch_file_nodes, launch_ros_argv
 
 ROBOT_TOPICS = ('joint_states', 'effort_controller/commands', 'clock', 'nmpc_node/predicted_trajectory')
 DEFAULT_TOPICS = {'/joint_states', '/effort_controller/commands', '/clock'}
-STARTS = {'robot1': [0.0, 0.0], 'robot2': [0.5, 3.1]}   # initial_qpos: robot1 swings up, robot2 starts near upright
+# initial_qpos: both near upright, each its own (a swing-up each at once, two fatrop controllers with their
+# child processes on 2 cores, once lost one swing-up in CI; the namespaces are tested here, not the solver)
+STARTS = {'robot1': [0.0, 3.0], 'robot2': [0.0, 3.25]}
 
 
 def endpoints(ros, topic) -> set:
