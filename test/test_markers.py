@@ -40,10 +40,12 @@ def test_nmpc_node_publishes_the_horizon_from_the_current_state(ros, spawn):
     spawn(node_argv('sim_node', CARTPOLE_YAML))
     spawn(node_argv('nmpc_node', CARTPOLE_YAML))
     with ros.record(JointState, '/joint_states') as states:
-        msg = ros.messages(MarkerArray, '/nmpc_node/markers', 3, timeout=30.0)[-1]
-    (predicted,) = [m for m in msg.markers if m.ns == 'predicted']
+        msgs = ros.messages(MarkerArray, '/nmpc_node/markers', 10, timeout=30.0)
+    recorded = {round(seconds(s.header.stamp), 6): s for _, s in states}   # [s], to the µs: stamps are ns
+    # the latest horizon whose state this recorder saw (the first ones may come from states sent before
+    # its subscription was matched)
+    predicted, state = next((p, recorded[round(seconds(p.header.stamp), 6)]) for m in reversed(msgs)
+                            for p in m.markers if p.ns == 'predicted' and round(seconds(p.header.stamp), 6) in recorded)
     assert len(predicted.points) == 41   # horizon_steps + 1
-    stamp = seconds(predicted.header.stamp)
-    (state,) = [s for _, s in states if seconds(s.header.stamp) == stamp]
     x = dict(zip(state.name, state.position))
     np.testing.assert_allclose(xyz(predicted.points[:1]), tip([x['slider'], x['hinge']]), atol=1e-9)
