@@ -9,8 +9,9 @@ Figures printed: per node RSS at the first sample, the last and the max, and the
 last quarter of samples minus that of the first quarter; bound: RSS_BOUND_MB); deadline misses per
 sample window with their least-squares trend [misses/min per hour]; plan queries answered and their
 median answer time; the share of time the pole was upright; leaked processes and /dev/shm segments.
-Exit code 1 if a bound is broken (a node's memory growth, a leak, a node gone, a sample window with
-fewer than half the commands the controller's rate gives (a stalled loop), the pole fallen at the end).
+Exit code 1 if a bound is broken (a node's memory growth, a leak, a node gone, a stalled loop: a gap
+between two commands longer than STALL_GAP_S, the pole fallen at the end). Windows with fewer than half
+the commands the controller's rate gives are counted and reported (a low rate under load), not failed.
 """
 import argparse
 import json
@@ -40,7 +41,9 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 BIN = Path(sys.executable).parent
 RSS_BOUND_MB = 50.0      # largest accepted growth of a node's resident memory over the run (not the launcher's:
                          # it keeps the whole run's record for its summary, so it grows with the duration)
-RATE_HZ = 50.0           # the cart-pole controller's rate; a sample with under half of it is a stall
+RATE_HZ = 50.0           # the cart-pole controller's rate; a window with under half of it is reported as low
+STALL_GAP_S = 1.0        # a gap between commands longer than this is a stall: the sim's command timeout
+                         # (0.5 s) has zeroed the efforts, and the controller's watchdog (0.2 s) did not act
 PUSH_EVERY_S, PLAN_EVERY_S, PUSH_N = 10.0, 5.0, 15.0
 SHM = Path('/dev/shm')
 
@@ -111,9 +114,15 @@ def main() -> int:
                               stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node(f'soak_{os.getpid()}')
-    got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0}
-    node.create_subscription(Float64MultiArray, '/effort_controller/commands',
-                             lambda m: got.__setitem__('cmds', got['cmds'] + 1), 10)
+    got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0, 'last_cmd': None, 'max_gap': 0.0}
+
+    def on_command(m):
+        now = time.monotonic()
+        if got['last_cmd'] is not None:
+            got['max_gap'] = max(got['max_gap'], now - got['last_cmd'])
+        got['cmds'] += 1
+        got['last_cmd'] = now
+    node.create_subscription(Float64MultiArray, '/effort_controller/commands', on_command, 10)
 
     def on_state(m):
         theta = m.position[list(m.name).index('hinge')]
@@ -169,9 +178,9 @@ def main() -> int:
         if now >= next_sample:
             rss = {pids[p]: rss_mb(p) for p in pids}
             samples.append({'t_s': round(now - start, 1), 'rss_mb': rss, 'misses': got['misses'],
-                            'commands': got['cmds'], 'upright': got['upright'] / max(got['states'], 1),
+                            'commands': got['cmds'], 'max_gap_s': round(got['max_gap'], 3), 'upright': got['upright'] / max(got['states'], 1),
                             'load': os.getloadavg()[0]})
-            got.update(misses=0, cmds=0, upright=0, states=0)
+            got.update(misses=0, cmds=0, upright=0, states=0, max_gap=0.0)
             print(json.dumps(samples[-1]), flush=True)
             next_sample += args.sample
             if any(v is None for v in rss.values()):
@@ -207,9 +216,11 @@ def main() -> int:
     figures['plans']['median_answer_s'] = round(float(np.median(plans['times'])), 3) if plans['times'] else None
     figures['upright_share'] = round(float(np.mean([s['upright'] for s in samples])), 4)
     figures['commands_per_s'] = round(float(np.mean([s['commands'] for s in samples])) / args.sample, 1)
-    figures['stalled_samples'] = sum(s['commands'] < 0.5 * RATE_HZ * args.sample for s in samples)
+    figures['low_rate_windows'] = sum(s['commands'] < 0.5 * RATE_HZ * args.sample for s in samples)
+    figures['max_command_gap_s'] = max(s['max_gap_s'] for s in samples)
+    figures['stalled_windows'] = sum(s['max_gap_s'] > STALL_GAP_S for s in samples)
     figures['load_average_mean'] = round(float(np.mean([s['load'] for s in samples])), 2)
-    ok &= not left and not leaked_shm and code == 0 and samples[-1]['upright'] > 0.5 and not figures['stalled_samples']
+    ok &= not left and not leaked_shm and code == 0 and samples[-1]['upright'] > 0.5 and not figures['stalled_windows']
     print(json.dumps(figures, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps({'samples': samples, 'figures': figures}, indent=1))

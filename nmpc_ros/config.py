@@ -164,6 +164,8 @@ def validate(schema, values: dict, ignore=()) -> dict:
             errors.append(f'unknown parameter {name!r}')
     for p in schema:
         if p.kind == 'dict':
+            if p.name in values:
+                errors.append(f'{p.name}: a group; give its entries as {p.name}.<name> (got {values[p.name]!r})')
             out[p.name] = dict(p.default or {})
             out[p.name].update({k[len(p.name) + 1:]: v for k, v in values.items() if k.startswith(p.name + '.')})
             continue

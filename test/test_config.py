@@ -29,3 +29,14 @@ def test_every_node_section_is_valid(robot):
 def test_an_unknown_robot_names_the_known_ones():
     with pytest.raises(config.ParameterError, match='known robots: acrobot, cartpole, diffdrive, lander, pendulum, quadrotor'):
         config.robot_file('nosuchrobot')
+
+
+def test_solver_options_take_effect_nested_or_flat_and_a_bare_group_is_refused():
+    from nmpc_ros.control import settings
+    nested = settings.configured('cartpole', solver_options={'fatrop': {'jit': False}})
+    flat = settings.configured('cartpole', **{'solver_options.fatrop.jit': False})
+    assert nested['solver_options']['fatrop.jit'] is False and flat == nested
+    assert settings.configured('cartpole')['solver_options']['fatrop.jit'] is True
+    with pytest.raises(config.ParameterError, match='solver_options: a group; give its entries as solver_options.<name>'):
+        config.validate(NMPC_SCHEMA, {**config.node_values(config.robot_file('cartpole'), 'nmpc_node'),
+                                      'solver_options': 'jit'})

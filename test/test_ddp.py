@@ -127,6 +127,10 @@ def test_no_convergence_is_a_clear_failure():
     assert not traj.success
     assert 'iteration limit 3 reached' in traj.status and 'goal violation' in traj.status
     assert np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
+    # the budget runs out in a later outer (augmented Lagrangian) loop: the status names the whole budget
+    traj = DDPSolver(ocp, 50, 'ddp', options=Options(max_iterations=20)).solve(
+        pl.start, T=2.0, goal_lb=pl.goal, goal_ub=pl.goal, reference=pl._reference(pl.goal))
+    assert traj.iterations == 20 and traj.status.startswith('iteration limit 20 reached;'), traj.status
 
 
 def test_requests_the_methods_cannot_serve_are_refused():

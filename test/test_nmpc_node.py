@@ -265,12 +265,17 @@ def lifecycle(ros, transition=None):
 
 
 def test_nmpc_node_is_a_lifecycle_node(ros, spawn):
-    """Issue 8: with autostart false it waits unconfigured (publishing nothing), commands the safe value
-    while inactive, commands once active, and the safe value again after deactivate."""
+    """Issue 8: with autostart false it waits unconfigured (publishing nothing), answers a transition
+    invalid from there (by id) success: false, commands the safe value while inactive, commands once
+    active, and the safe value again after deactivate."""
     from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
     spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:autostart': 'false'}))
     assert ros.spin_until(lambda: ros.node.count_publishers(COMMANDS) == 0 and
                           lifecycle(ros) == 'unconfigured', 30.0)
+    invalid = ChangeState.Request(transition=Transition(id=Transition.TRANSITION_ACTIVATE))
+    assert not ros.call(ChangeState, '/nmpc_node/change_state', invalid, timeout=30.0).success
+    assert lifecycle(ros) == 'unconfigured'
     tipped = [joint_state(['slider', 'hinge'], [0.0, np.pi - 0.3], [0.0, 0.0]) for _ in range(400)]
     assert lifecycle(ros, Transition.TRANSITION_CONFIGURE) == 'inactive'
     cmds, _ = drive(ros, tipped, 1.0)

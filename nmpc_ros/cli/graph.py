@@ -1,4 +1,5 @@
 """Helpers over the ROS graph shared by the CLI commands: a short-lived node, discovery waits, types."""
+import contextlib
 import importlib
 import os
 import time
@@ -12,6 +13,18 @@ def cli_node(name: str, context=None, namespace: str = '') -> Node:
     """A uniquely named node for one CLI invocation (rclpy must be initialized), in ``namespace``
     ('' = the default) for relative names."""
     return Node(f'nmpc_ros_{name}_{os.getpid()}', context=context, namespace=namespace or None)
+
+
+@contextlib.contextmanager
+def cli_session(name: str, namespace: str = ''):
+    """rclpy initialized for one CLI command, yielding its node (``cli_node``); both end on leaving."""
+    rclpy.init()
+    node = cli_node(name, namespace=namespace)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def spin_for(node: Node, seconds: float, until=lambda: False):

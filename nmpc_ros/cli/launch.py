@@ -164,9 +164,11 @@ def start_nodes(args, nodes: list, settings: dict, ns: str) -> list:
         for n in nodes]
 
 
-def run(args) -> int:
-    ns = launch_args.namespace(args.namespace)
-    settings, schedule = overrides(args.set, args.mode), pushes(args.push)
+def launch_settings(args):
+    """What this launch starts, checked: (nodes (short names), settings (node -> name -> value, with the
+    --set, --mode and --tree values and the defaults the launcher adds), the summary's set-up or None
+    when nothing is recorded (no sim or no nmpc))."""
+    settings = overrides(args.set, args.mode)
     if args.tree:
         settings.setdefault('nmpc_node', {})['tree_file'] = str(Path(args.tree).resolve())
     path = config.robot_file(args.robot)
@@ -182,22 +184,35 @@ def run(args) -> int:
     if 'sim' in nodes:  # the simulator is the clock: the other nodes time and stamp in sim time
         for node in launch_args.SIM_TIME_NODES:
             settings.setdefault(node, {}).setdefault('use_sim_time', 'true')
+    if recording:  # the controller acts once the simulator and the recorder take its commands (start_recorded)
+        settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
+        settings['nmpc_node'].setdefault('autostart', 'false')  # the launcher drives its lifecycle
+    return nodes, settings, what
+
+
+def start_recorded(args, settings: dict, ns: str, what: dict, stop):
+    """Record the whole motion: start the simulator and wait until its states are heard (or it died, or
+    ``stop``). Returns (the recorder, [the simulator's process])."""
+    from .recorder import Recorder
+    recorder = Recorder(what['model'], ns)
+    procs = start_nodes(args, ['sim_node'], settings, ns)
+    if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
+        code = procs[0].proc.poll()
+        print(f'[launch] sim_node exited with code {code} before publishing /joint_states'
+              if code is not None else f'[launch] no /joint_states from sim_node within {STARTUP_S} s',
+              file=sys.stderr)
+    return recorder, procs
+
+
+def run(args) -> int:
+    ns = launch_args.namespace(args.namespace)
+    schedule = pushes(args.push)
+    nodes, settings, what = launch_settings(args)
     with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:
-            if recording:
-                # Record the whole motion: start the simulator, wait until its states are heard, and let
-                # the controller act only once both the simulator and the recorder take its commands.
-                from .recorder import Recorder
-                recorder = Recorder(what['model'], ns)
-                procs = start_nodes(args, ['sim_node'], settings, ns)
-                if not recorder.wait_for(lambda: recorder.t, STARTUP_S, lambda: stop.is_set() or procs[0].died()):
-                    code = procs[0].proc.poll()
-                    print(f'[launch] sim_node exited with code {code} before publishing /joint_states'
-                          if code is not None else f'[launch] no /joint_states from sim_node within {STARTUP_S} s',
-                          file=sys.stderr)
-                settings.setdefault('nmpc_node', {}).setdefault('min_subscribers', 2)
-                settings['nmpc_node'].setdefault('autostart', 'false')  # the launcher drives its lifecycle
+            if what:
+                recorder, procs = start_recorded(args, settings, ns, what, stop)
                 nodes = [n for n in nodes if n != 'sim']
             if not stop.is_set():
                 procs += start_nodes(args, [NODES[n] for n in nodes], settings, ns)

@@ -7,7 +7,7 @@ import rclpy
 from trajectory_msgs.msg import JointTrajectory
 
 from ..nodes.messages import status_name, trajectory_arrays, trajectory_msg
-from .graph import cli_node, spin_for
+from .graph import cli_session, spin_for
 
 
 def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None, timeout: float = 600.0) -> dict:
@@ -22,9 +22,7 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     """
     from nmpc_interfaces.action import PlanTrajectory
     from rclpy.action import ActionClient
-    rclpy.init()
-    node = cli_node('plan')
-    try:
+    with cli_session('plan') as node:
         client = ActionClient(node, PlanTrajectory, name)
         if not client.wait_for_server(timeout_sec=wait):
             raise TimeoutError(f'{name} is not available (is planner_node running?)')
@@ -39,9 +37,6 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
         result = sent.result().get_result_async()
         until_done(node, client, result, name, timeout)
         res = result.result().result
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     out = {'success': res.success, 'message': res.message, 'cost': res.cost, 'solve_time_s': res.solve_time,
            'iterations': res.iterations, 't': [], 'x': [], 'u': [], 'dense': None}
     if res.trajectory.points:
@@ -75,15 +70,10 @@ def current_state(model, wait: float, namespace: str = '') -> np.ndarray:
     mobile base, in ``namespace``); raises TimeoutError if none arrives within ``wait`` s."""
     from ..nodes import robot_io
     io = robot_io.for_model(model)
-    rclpy.init()
-    node = cli_node('state', namespace=namespace)
     got = []
-    try:
+    with cli_session('state', namespace=namespace) as node:
         node.create_subscription(io.state_type, io.state_topic, got.append, 10)
         spin_for(node, wait, lambda: got)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     if not got:
         raise TimeoutError(f'no {namespace}/{io.state_topic} within {wait} s to plan from (is the simulator running?)')
     return io.state(got[0])[1]
@@ -96,14 +86,12 @@ def execute(controller: str, joint_names, result: dict, wait: float):
     from diagnostic_msgs.msg import DiagnosticArray
     t, x, u = result['dense'] if result.get('dense') is not None else (result['t'], result['x'], result['u'])
     status = status_name(*split_name(controller), 'control')
-    rclpy.init()
-    node = cli_node('execute')
     verdicts = []
 
     def on_diagnostics(msg):
         verdicts.extend(s.message for s in msg.status if s.name == status and
                         s.message.startswith(('following a plan', 'rejected plan')))
-    try:
+    with cli_session('execute') as node:
         pub = node.create_publisher(JointTrajectory, f'{controller.rstrip("/")}/plan', 10)
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 50)
         spin_for(node, wait, lambda: pub.get_subscription_count() > 0)
@@ -112,9 +100,6 @@ def execute(controller: str, joint_names, result: dict, wait: float):
                                'plan mode?)')
         pub.publish(trajectory_msg(joint_names, np.asarray(t), np.asarray(x), np.asarray(u)))
         spin_for(node, wait, lambda: verdicts)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
     if not verdicts:
         raise TimeoutError(f'{controller} said nothing about the plan within {wait} s')
     return verdicts[0].startswith('following'), verdicts[0]

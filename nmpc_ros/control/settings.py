@@ -66,9 +66,10 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
 
 
 def configured(robot: str, **overrides) -> dict:
-    """The validated nmpc_node parameters of config/<robot>.yaml, with ``overrides`` applied."""
+    """The validated nmpc_node parameters of config/<robot>.yaml, with ``overrides`` applied: flat names
+    (``**{'solver_options.fatrop.jit': False}``) or nested dicts (``solver_options={'fatrop': {...}}``)."""
     values = config.node_values(config.robot_file(robot), 'nmpc_node')
-    values.update(overrides)
+    values.update(config.flatten(overrides))
     return config.validate(SCHEMA, values)
 
 

@@ -174,7 +174,8 @@ class DDPSolver:
         return float(np.sum(q)) + al.value(X)
 
     def _inner(self, x0, X, U, q, R, h, al, budget, tolerance, policy):
-        """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged, last policy)."""
+        """iLQR/DDP iterations at fixed multipliers: (X, U, q, iterations, status, converged, last policy);
+        status '' and not converged: ``budget`` (what is left of the solve's) ran out."""
         opt = self.options
         J = self._total(X, q, al)
         rho, delta = 0.0, 1.0
@@ -209,4 +210,4 @@ class DDPSolver:
             X, U, q, J, k_prev = Xn, Un, qn, Jn, policy.k
             delta = min(0.5, delta / 2.0)
             rho = rho * delta if rho * delta > opt.rho_min else 0.0
-        return X, U, q, max(budget, 0), f'iteration limit {budget} reached', False, policy
+        return X, U, q, max(budget, 0), '', False, policy  # the caller names its whole budget

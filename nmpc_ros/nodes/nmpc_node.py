@@ -26,6 +26,7 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -43,6 +44,7 @@ from .markers import Markers
 from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
 
+RCLError = rclpy_implementation.RCLError
 STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding step blocks for ever
 STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
 
@@ -54,6 +56,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def __init__(self):
         ConfiguredNode.__init__(self, 'nmpc_node', settings.SCHEMA)
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
+        self._answer_invalid_transitions()
         self.loop, self.active = None, False
         if self.p['autostart']:
             self.configure()  # a refused start-up raises here: exit code 2
@@ -61,6 +64,22 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.trigger_activate()
 
     # -- lifecycle ------------------------------------------------------------------------------------
+    def _answer_invalid_transitions(self):
+        """rclpy's ChangeState service raises on a transition id not valid from the current state, leaving
+        the caller unanswered: here that request is answered success: false, with a WARN."""
+        service = self._service_change_state
+        answer = service.callback
+
+        def change_state(req, resp):
+            try:
+                return answer(req, resp)
+            except RCLError as e:
+                self.get_logger().warn(f'lifecycle transition {req.transition.id} refused in state '
+                                       f'{self._state_machine.current_state[1]}: {e}')
+                resp.success = False
+                return resp
+        service.callback = change_state
+
     def on_configure(self, state) -> TransitionCallbackReturn:
         if self.loop is None:
             try:
