@@ -23,20 +23,31 @@ planner_node:
     goal: [3.141592653589793, 0.0, 0.0, 0.0]
     R: [1.0]
 
-# NMPC swing-up and balance (multiple shooting, RK4): N = 60 steps of 0.05 s (3 s: a whole swing-up fits
-# in the horizon), Q on the error to upright, terminal 10 Q. track and tvlqr follow the planner's swing-up.
+# NMPC tracking the planner's swing-up (multiple shooting, RK4): N = 20 steps of 0.05 s (1 s ahead: the plan
+# carries the global swing, the NMPC corrects locally), Q on the error to the plan, terminal 10 Q; after
+# the plan's 3 s it holds the upright. Chosen by measurement (core: test/test_robot_control.py; over DDS:
+# `nmpc-ros launch --robot acrobot`, loads 2-5 on 2 cores), each nominal, links 0.9x / 1.1x, and a push:
+# - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 4-8 ms, p95 11-18 ms);
+#   N = 15: settles too, but 0.9x takes 4.5 s and a push ~2-3 s to recover (N = 20: 3.0 s, 1.1-1.5 s).
+# - tvlqr (the former mode): nominal only; 0.9x, 0.85x or a 3 N push on link2 while balancing lose it
+#   (every plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even the nominal run).
+# - rti (one SQP step per period; codegen runs the same step compiled): track with N = 10, 15, 20 and two
+#   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates), setpoint N = 60 none.
+# - setpoint (NMPC to upright, no plan) needs N = 60 to see the swing (60 x 0.05 s); over DDS its fatrop
+#   solves (~32 ms median, 200 ms p95) miss 50 Hz. With this file's N = 20 it does not swing up at all.
+# The fatrop solve runs in a child process and is abandoned after state_timeout (solver_process.py).
 nmpc_node:
   ros__parameters:
-    mode: tvlqr             # NMPC (--mode setpoint) swings it up in the core, but its 60-knot solves (~16-20 ms here) miss 50 Hz over DDS
+    mode: track
     rate: 50.0
-    horizon_steps: 60
+    horizon_steps: 20
     dt: 0.05
     setpoint: [3.141592653589793, 0.0, 0.0, 0.0]
     Q: [10.0, 10.0, 0.1, 0.1]
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
     solver: fatrop
-    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first, ~30 s once)
+    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first, ~30-60 s once)
       fatrop:
         jit: true
         compiler: shell

@@ -51,8 +51,9 @@ def landed(t, x, u, goal, loop) -> dict:
     ('pendulum', 'tvlqr', {'pole': 1.15}, 8.0),
     ('quadrotor', 'track', {'body': 1.15}, 5.0),
     ('quadrotor', 'tvlqr', {'body': 1.15}, 5.0),      # 15 % lighter: a 25 Hz limit cycle in pitch (README)
-    ('acrobot', 'setpoint', {'link1': 1.1, 'link2': 1.1}, 8.0),       # 1.15: settles after 6.3 s, not 6
-    ('acrobot', 'setpoint', {'link1': 0.85, 'link2': 0.85}, 8.0),
+    ('acrobot', 'track', {'link1': 1.1, 'link2': 1.1}, 8.0),          # its tvlqr loses the swing on 0.9x, 0.85x
+    ('acrobot', 'track', {'link1': 0.9, 'link2': 0.9}, 8.0),
+    ('acrobot', 'track', {'link1': 0.85, 'link2': 0.85}, 8.0),
 ])
 def test_mismatched_plant_still_settles(robot, mode, mass, seconds, record_property):
     t, x, u, goal, loop = run(robot, seconds, mode, mass)
@@ -79,8 +80,7 @@ def test_mismatched_lander_still_lands(mode, scale, record_property):
     ('acrobot', (5.0, 'link2', [3.0, 0, 0]), 10.0),        # balancing upright: 3 N on the second link
 ])
 def test_push_is_rejected(robot, push, seconds):
-    # the acrobot balancing under NMPC (its configured tvlqr ends with the plan's goal LQR)
-    t, x, u, goal, loop = run(robot, seconds, mode='setpoint' if robot == 'acrobot' else None, push=push)
+    t, x, u, goal, loop = run(robot, seconds, push=push)
     after = t > push[0]
     err = np.abs(x[after][:, 0] - goal[0])
     assert np.max((err + np.pi) % (2 * np.pi) - np.pi if robot == 'pendulum' else err) > 0.05  # it did move

@@ -1,9 +1,10 @@
 """Every shipped robot closes its loop over DDS: ``nmpc-ros launch`` with the real sim_node, planner_node
 and nmpc_node, judged by the success criterion of the robot's own nmpc_ros_launch section (settled and
 held, or landed at touchdown), with every command finite and within the actuator limits. The cart-pole
-and the diff-drive have theirs in test_nmpc_node.py and test_diffdrive.py. About 25-40 s per robot.
-Timing-sensitive: at a load average of ~8 on 2 cores states arrived later than state_timeout (the safe,
-zero command: the flyers fall) and the acrobot's NMPC missed its deadlines; at ~3-4 all four passed."""
+and the diff-drive have theirs in test_nmpc_node.py and test_diffdrive.py. About 25-40 s per robot. The
+acrobot also on a mismatched plant with a push (the others' mismatch and push are core tests,
+test_robot_control.py). Timing-sensitive: at a load average of ~8 on 2 cores states arrived later than
+state_timeout (the safe, zero command: the flyers fall); at ~3-4 all passed."""
 import json
 
 import pytest
@@ -36,3 +37,19 @@ def test_robot_closes_the_loop(tmp_path, robot, record_property):
         assert s['plan_error']['rms'] < 0.1 and s['minimum']['z'] > 0.15, s
     if robot == 'lander':      # the feedback costs little fuel over the plan's optimum
         assert abs(s['fuel']['closed_loop'] / s['fuel']['plan'] - 1) < 0.1, s['fuel']
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('scale', [0.9, 1.1])
+def test_acrobot_mismatch_and_push(tmp_path, scale):
+    """The acrobot's configured controller over DDS with both links ``scale`` x the model's mass, pushed 6 s
+    after its first command (2 N along x on link1 for 0.2 s, while balancing): upright again within 3 s of
+    the push, and held."""
+    summary = tmp_path / 'summary.json'
+    launch = Process(cli('launch', '--robot', 'acrobot', '--duration', 11, '--push', '6:2', '--out', tmp_path,
+                         '--summary', summary, *[a for link in ('link1', 'link2')
+                                                 for a in ('--set', f'sim_node.body_mass_scale.{link}={scale}')]))
+    assert launch.wait(240.0) == 0, launch.output
+    s = json.loads(summary.read_text())
+    assert s['within_limits'] and not s['any_nan_command']
+    assert s['settle_time_s'] is not None and 6.0 < s['settle_time_s'] < 9.0 and s['held_s'] >= 2.0, s
