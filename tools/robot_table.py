@@ -21,26 +21,30 @@ os.environ.setdefault('NMPC_ROS_CONFIG', str(ROOT / 'config'))
 from nmpc_ros import problems  # noqa: E402
 from nmpc_ros.control import settings  # noqa: E402
 
-# robot: (task, launch duration [s], other modes, mismatch and push: (--set values, --push TIME:FX) or None)
+# robot: (task, launch duration [s], other modes (a mode, or (mode, [--set values]) for a variant of its
+# configuration), mismatch and push cases: [(--set values, --push TIME:FX)], [] for none)
 ROBOTS = {
     'cartpole': ('swing-up from hanging rest, balance at x = 0 (setpoint) / along the 2 s plan to x = 1 m', 12,
-                 ['track', 'tvlqr'], (['sim_node.body_mass_scale.pole=1.2'], ['6:10'])),
+                 ['track', 'tvlqr'], [(['sim_node.body_mass_scale.pole=1.2'], ['6:10'])]),
     'pendulum': ('swing-up with |τ| ≤ 3 N m < m g l (it must pump), balance', 10, ['track', 'tvlqr'],
-                 (['sim_node.body_mass_scale.pole=0.85'], ['6:4'])),
-    'acrobot': ('swing-up of both links, balance (elbow torque only)', 10, ['setpoint', 'track'],
-                (['sim_node.body_mass_scale.link1=0.85', 'sim_node.body_mass_scale.link2=0.85'], ['6:2'])),
+                 [(['sim_node.body_mass_scale.pole=0.85'], ['6:4'])]),
+    'acrobot': ('swing-up of both links, balance (elbow torque only)', 10,
+                ['tvlqr', ('setpoint', ['nmpc_node.horizon_steps=60'])],   # setpoint: the swing needs 3 s ahead
+                [([f'sim_node.body_mass_scale.{link}={scale}' for link in ('link1', 'link2')], ['6:2'])
+                 for scale in (0.9, 1.1)]),
     'quadrotor': ('the planner\'s flip (0, 1) → (1, 1), θ 0 → 2π, z ≥ 0.2 m, then hover', 6, ['track'],
-                  (['sim_node.body_mass_scale.body=1.15'], ['3.5:1.5'])),
+                  [(['sim_node.body_mass_scale.body=1.15'], ['3.5:1.5'])]),
     'lander': ('minimum-fuel landing, free final time; judged at touchdown', 7, ['track'],
-               (['sim_node.body_mass_scale.body=1.1'], ['1.5:0.5'])),
-    'diffdrive': ('the 2 m × 1 m figure-eight in 20 s by flatness (/odom → /cmd_vel)', 26, [], None),
+               [(['sim_node.body_mass_scale.body=1.1'], ['1.5:0.5'])]),
+    'diffdrive': ('the 2 m × 1 m figure-eight in 20 s by flatness (/odom → /cmd_vel)', 26, [], []),
 }
 START, END = '<!-- robot-table:start -->', '<!-- robot-table:end -->'
 
 
 def launch(robot, mode, duration, out: Path, sets=(), pushes=(), reuse=False) -> dict:
     """One run's JSON summary (or {'error': ...}); ``reuse``: the summary a previous run left, if any."""
-    out = out / 'mismatch_push' if sets else out   # the plot is named <robot>_<mode>.png
+    if sets or pushes:   # a folder per variant: the plot is named <robot>_<mode>.png
+        out = out / 'variants' / '_'.join(short(v) for v in [*sets, *pushes])
     out.mkdir(parents=True, exist_ok=True)
     summary = out / f'{robot}_{mode}.json'
     if reuse and summary.exists():
@@ -57,8 +61,14 @@ def launch(robot, mode, duration, out: Path, sets=(), pushes=(), reuse=False) ->
     if not summary.exists():
         return {'error': f'exit {r.returncode}: {r.stderr[-300:]}'}
     s = json.loads(summary.read_text())
-    print('  ' + result(s), flush=True)
+    print('  ' + result(s, float(pushes[0].split(':')[0]) if pushes else None), flush=True)
     return s
+
+
+def short(setting: str) -> str:
+    """A --set or --push value as the table says it: 'sim_node.body_mass_scale.link1=0.9' -> 'link1=0.9'."""
+    key, eq, value = setting.partition('=')
+    return key.rpartition('.')[2] + eq + value
 
 
 def result(s, pushed_at=None) -> str:
@@ -120,18 +130,20 @@ def main() -> int:
         p = settings.configured(robot)
         model = problems.model_of(p)
         state = f'[{", ".join(model.state_names)}] / [{", ".join(model.control_names)}]'
-        for i, mode in enumerate([p['mode']] + others):
-            s = launch(robot, mode, duration, out, reuse=args.reuse)
+        for i, entry in enumerate([p['mode']] + others):
+            mode, variant = (entry, []) if isinstance(entry, str) else entry
+            s = launch(robot, mode, duration, out, variant, reuse=args.reuse)
             extra = ''
-            if i == 0 and disturbed:
-                sets, pushes = disturbed
+            for sets, pushes in disturbed if i == 0 else []:
                 d = launch(robot, mode, duration, out, sets, pushes, args.reuse)
                 at, force = (float(v) for v in pushes[0].split(':'))
-                extra = f'{", ".join(x.split("body_mass_scale.")[1] for x in sets)}, push {force:g} N at {at:g} s: ' \
-                        + result(d, at)
-            elif i == 0:
+                extra += ('<br>' if extra else '') + \
+                    f'{", ".join(short(x) for x in sets)}, push {force:g} N at {at:g} s: {result(d, at)}'
+            if i == 0 and not disturbed:
                 extra = 'n/a (a kinematic base)'
-            rows.append([robot if i == 0 else '', state if i == 0 else '', task if i == 0 else '', mode, result(s), extra])
+            label = f'{mode} ({", ".join(short(v) for v in variant)})' if variant else mode
+            rows.append([robot if i == 0 else '', state if i == 0 else '', task if i == 0 else '', label, result(s),
+                         extra])
     if load is None:
         load = Path('/proc/loadavg').read_text().split()[:3]
         loadfile.write_text(' '.join(load))
