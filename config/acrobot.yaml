@@ -27,10 +27,10 @@ planner_node:
 # carries the global swing, the NMPC corrects locally), Q on the error to the plan, terminal 10 Q; after
 # the plan's 3 s it holds the upright. Chosen by measurement (core: test/test_robot_control.py; over DDS:
 # `nmpc-ros launch --robot acrobot`, loads 2-5 on 2 cores), each nominal, links 0.9x / 1.1x, and a push:
-# - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 4-8 ms, p95 11-18 ms);
+# - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 4-8 ms, p95 11-20 ms);
 #   N = 15: settles too, but 0.9x takes 4.5 s and a push ~2-3 s to recover (N = 20: 3.0 s, 1.1-1.5 s).
-# - tvlqr (the former mode): nominal only; 0.9x, 0.85x or a 3 N push on link2 while balancing lose it
-#   (every plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even the nominal run).
+# - tvlqr (the former mode): nominal and 1.1x; 0.9x (core and DDS), 0.85x or a 3 N push on link2 while
+#   balancing lose it (the plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even nominal).
 # - rti (one SQP step per period; codegen runs the same step compiled): track with N = 10, 15, 20 and two
 #   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates), setpoint N = 60 none.
 # - setpoint (NMPC to upright, no plan) needs N = 60 to see the swing (60 x 0.05 s); over DDS its fatrop
