@@ -47,7 +47,7 @@ nmpc_node:
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
     solver: fatrop
-    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first, ~30-60 s once)
+    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first: 18 s once, load 2)
       fatrop:
         jit: true
         compiler: shell
