@@ -28,7 +28,7 @@ planner_node:
 # the plan's 3 s it holds the upright. Chosen by measurement (core: test/test_robot_control.py; over DDS:
 # `nmpc-ros launch --robot acrobot`, loads 2-5 on 2 cores), each nominal, links 0.9x / 1.1x, and a push:
 # - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 4-8 ms, p95 11-20 ms);
-#   N = 15: settles too, but 0.9x takes 4.5 s and a push ~2-3 s to recover (N = 20: 3.0 s, 1.1-1.5 s).
+#   N = 15: settles too, but 0.9x takes 4.5 s and a push 2-3 s to recover (N = 20: 3.0 s, 1.1-1.6 s).
 # - tvlqr (the former mode): nominal and 1.1x; 0.9x (core and DDS), 0.85x or a 3 N push on link2 while
 #   balancing lose it (the plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even nominal).
 # - rti (one SQP step per period; codegen runs the same step compiled): track with N = 10, 15, 20 and two

@@ -41,7 +41,7 @@ def test_robot_closes_the_loop(tmp_path, robot, record_property):
 
 @pytest.mark.slow
 @pytest.mark.parametrize('scale', [0.9, 1.1])
-def test_acrobot_mismatch_and_push(tmp_path, scale):
+def test_acrobot_mismatch_and_push(tmp_path, scale, record_property):
     """The acrobot's configured controller over DDS with both links ``scale`` x the model's mass, pushed 6 s
     after its first command (2 N along x on link1 for 0.2 s, while balancing): upright again within 3 s of
     the push, and held."""
@@ -51,5 +51,7 @@ def test_acrobot_mismatch_and_push(tmp_path, scale):
                                                  for a in ('--set', f'sim_node.body_mass_scale.{link}={scale}')]))
     assert launch.wait(240.0) == 0, launch.output
     s = json.loads(summary.read_text())
+    record_property('figure', f'acrobot {s["mode"]}, links x{scale}, pushed at 6 s: settled {s["settle_time_s"]} s, '
+                              f'held {s["held_s"]} s, solve {s["solve_time_ms"]} ms')
     assert s['within_limits'] and not s['any_nan_command']
     assert s['settle_time_s'] is not None and 6.0 < s['settle_time_s'] < 9.0 and s['held_s'] >= 2.0, s
