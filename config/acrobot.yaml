@@ -32,9 +32,11 @@ planner_node:
 # - tvlqr (the former mode): nominal and 1.1x; 0.9x (core and DDS), 0.85x or a 3 N push on link2 while
 #   balancing lose it (the plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even nominal).
 # - rti (one SQP step per period; codegen runs the same step compiled): track with N = 10, 15, 20 and two
-#   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates), setpoint N = 60 none.
+#   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates; N = 20 with 3 SQP
+#   iterations and 1000 QP iterations: none), setpoint N = 60 none.
 # - setpoint (NMPC to upright, no plan) needs N = 60 to see the swing (60 x 0.05 s); over DDS its fatrop
-#   solves (~32 ms median, 200 ms p95) miss 50 Hz. With this file's N = 20 it does not swing up at all.
+#   solves (18 ms median, 166 ms p95, 16.7 Hz at load 4.8) miss 50 Hz and it does not settle. With this
+#   file's N = 20 it does not swing up even in the core.
 # The fatrop solve runs in a child process and is abandoned after state_timeout (solver_process.py).
 nmpc_node:
   ros__parameters:
