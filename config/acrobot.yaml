@@ -27,7 +27,7 @@ planner_node:
 # carries the global swing, the NMPC corrects locally), Q on the error to the plan, terminal 10 Q; after
 # the plan's 3 s it holds the upright. Chosen by measurement (core: test/test_robot_control.py; over DDS:
 # `nmpc-ros launch --robot acrobot`, loads 2-5 on 2 cores), each nominal, links 0.9x / 1.1x, and a push:
-# - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 4-8 ms, p95 11-20 ms);
+# - track, fatrop + JIT, N = 20: all succeed in the core and over DDS (median solve 3.4-8 ms, p95 7-20 ms);
 #   N = 15: settles too, but 0.9x takes 4.5 s and a push 2-3 s to recover (N = 20: 3.0 s, 1.1-1.6 s).
 # - tvlqr (the former mode): nominal and 1.1x; 0.9x (core and DDS), 0.85x or a 3 N push on link2 while
 #   balancing lose it (the plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even nominal).
@@ -35,8 +35,8 @@ planner_node:
 #   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates; N = 20 with 3 SQP
 #   iterations and 1000 QP iterations: none), setpoint N = 60 none.
 # - setpoint (NMPC to upright, no plan) needs N = 60 to see the swing (60 x 0.05 s); over DDS its fatrop
-#   solves (18 ms median, 166 ms p95, 16.7 Hz at load 4.8) miss 50 Hz and it does not settle. With this
-#   file's N = 20 it does not swing up even in the core.
+#   solves (18-22 ms median, 166-200 ms p95, 17-19 Hz at load 2.6-4.8) miss 50 Hz; it does not settle.
+#   With this file's N = 20 it does not swing up even in the core.
 # The fatrop solve runs in a child process and is abandoned after state_timeout (solver_process.py).
 nmpc_node:
   ros__parameters:
@@ -49,7 +49,7 @@ nmpc_node:
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
     solver: fatrop
-    solver_options:        # compiled (JIT, cached; `make run ROBOT=acrobot` compiles it first: 18 s once, load 2)
+    solver_options:        # JIT, cached: `make run ROBOT=acrobot` compiles it first (18 s once, load 2)
       fatrop:
         jit: true
         compiler: shell
