@@ -6,6 +6,9 @@ the time elapsed since it was computed (the control period need not equal dt). S
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
 with the previous primal and dual solution; 'codegen': the same step generated to C and loaded).
 
+Between steps, ``prepare`` (called once the command is out) moves the warm start to the predicted time of
+the next step; a step at another time moves it itself.
+
 A full solve runs in a child process (solver_process) and is abandoned after ``state_timeout`` s: a
 command computed later would come from a state the supervisor already calls stale, and fatrop can loop
 for ever (README "Bad input"). An abandoned step fails like any failed solve (no iterate to continue from:
@@ -25,6 +28,7 @@ from ..solvers import OCPSolver, merge
 RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp',
                'qpsol_options': {'max_iter': 50, 'print_iter': False, 'print_header': False,
                                  'error_on_fail': False}}
+TIME_MATCH_S = 1e-6  # a step this close to the time a warm start was prepared for [s] uses it
 
 
 @dataclass
@@ -66,6 +70,7 @@ class NMPC:
         self.rebuilt = None           # a solver built in the background with new options (see set_options)
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
+        self.prepared = None          # (t [s], warm start) for the predicted next step (see prepare)
 
     def _build(self, tr, options) -> OCPSolver:
         """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
@@ -101,7 +106,20 @@ class NMPC:
 
     def reset(self):
         """Forget the warm start (e.g. after a jump in the state or the reference)."""
-        self.previous = None
+        self.previous, self.prepared = None, None
+
+    def prepare(self, t: float, x_ref, u_ref):
+        """Work for a step expected at time t [s] with references x_ref (N+1, nx), u_ref (N+1, nu), done before
+        its state arrives: the warm start moved to t. A step at another time does it itself."""
+        elapsed = t - self.previous_t
+        ok = self.previous is not None and 0 <= elapsed < self.N * self.dt
+        self.prepared = (t, self.warm_start(elapsed)) if ok else None
+
+    def _warm(self, prepared, t: float):
+        """The warm start for a step at t [s]: the ``prepared`` one if it was prepared for t."""
+        if prepared is not None and abs(prepared[0] - t) < TIME_MATCH_S:
+            return prepared[1]
+        return self.warm_start(t - self.previous_t)
 
     def horizon_times(self, t0: float) -> np.ndarray:
         """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
@@ -128,6 +146,7 @@ class NMPC:
         if self.rebuilt is not None:
             _stop(self.solver)
             (self.solver, self.options), self.rebuilt = self.rebuilt, None
+        prepared, self.prepared = self.prepared, None
         reference = np.hstack([x_ref, u_ref])
         prev, T = self.previous, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
@@ -136,7 +155,7 @@ class NMPC:
                 guess = ([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
                 sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
             else:
-                sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
+                sol = self.solver.solve(x, T=T, reference=reference, warm=self._warm(prepared, t))
         except SolveAbandoned as e:  # a failed solve without an iterate: the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, str(e), 0, self.deadline, np.nan, None,
                               converged=False)

@@ -104,6 +104,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
         self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
+        self.cmd_msg = self.io.command(self.loop.safe, self.get_clock().now().to_msg())  # filled by each step
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.markers = Markers(config.resolve(p['mjcf']))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
@@ -303,13 +304,13 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             if cmd.level == 'WAIT' and any(q.startswith(('rejected', 'planner refused', 'planner lost'))
                                            for q in reasons):
                 cmd.level = 'ERROR'  # bad input or a refusal is a fault, start-up or not
-        self.cmd_pub.publish(self.io.command(cmd.u, self.get_clock().now().to_msg()))
-        if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
-            t, x, u = cmd.prediction
-            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
-        if cmd.prediction is not None and self.marker_pub.get_subscription_count() > 0:
-            plan_x = self.loop.plan.x if self.loop.plan is not None else None
-            self.marker_pub.publish(self.markers.msg(time_msg(stamp), cmd.prediction[1], plan_x))
+        stamp_msg = self.get_clock().now().to_msg() if self.io.stamped else None
+        self.cmd_pub.publish(self.io.command(cmd.u, stamp_msg, self.cmd_msg))
+        # the command is out: the rest of the step (the horizon, the next step's preparation, reports)
+        prediction = self.loop.after_command()
+        if prediction is not None and not holding:
+            self.publish_prediction(stamp, prediction)
+        self.loop.prepare()
         if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
@@ -324,6 +325,15 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             else:
                 self.get_logger().error(cmd.message)
         self.last_level, self.last_message = cmd.level, cmd.message
+
+    def publish_prediction(self, stamp: float, prediction):
+        """The horizon (absolute t (N+1,), x, u) of the step on the state stamped ``stamp`` [s], and its markers."""
+        t, x, u = prediction
+        if self.pred_pub.get_subscription_count() > 0:
+            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
+        if self.marker_pub.get_subscription_count() > 0:
+            plan_x = self.loop.plan.x if self.loop.plan is not None else None
+            self.marker_pub.publish(self.markers.msg(time_msg(stamp), x, plan_x))
 
     def watch(self):
         """The steady-clock watchdog (its own thread): every state_timeout s without a control step, or
