@@ -81,7 +81,7 @@ class ControlLoop:
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
-        self.pending = None           # (t, horizon times) of an NMPC step whose after_command is due
+        self.pending = None           # (t, horizon times, Trajectory or None) of a step whose after_command is due
         self.next_t = None            # time [s] of the next step to prepare (after_command -> prepare)
         self.window = Window()
         self.started = None           # controller clock [s] of the first step (for the start-up grace)
@@ -209,9 +209,14 @@ class ControlLoop:
         comes without these having been called does them first.)"""
         if self.pending is None:
             return None
-        (t, times), self.pending = self.pending, None
+        (t, times, traj), self.pending = self.pending, None
         self.next_t = t + self.period
-        traj = self.fallback[1]
+        if traj is None:  # rti_split: the step's horizon comes from its feedback's QP solution
+            traj = self.nmpc.finish()
+            if traj is None:
+                return None
+            self.window.costs.append(traj.cost)
+            self.fallback = (t, traj)
         return times, traj.x, traj.u
 
     def prepare(self):
@@ -235,9 +240,11 @@ class ControlLoop:
         self.window.solve_times.append(r.solve_time)
         self.window.iterations.append(r.iterations)
         if r.success:
-            self.window.costs.append(r.cost)
-            self.fallback, self.pending = (t, r.trajectory), (t, times)
-            pred = (times, r.trajectory.x, r.trajectory.u)
+            self.pending, pred = (t, times, r.trajectory), None
+            if r.trajectory is not None:
+                self.window.costs.append(r.cost)
+                self.fallback = (t, r.trajectory)
+                pred = (times, r.trajectory.x, r.trajectory.u)
             return self._clamped(Command(r.u, 'OK' if r.converged else 'WARN', f'solved ({r.status})',
                                          r.solve_time, r.iterations, pred))
         if self.fallback is not None:
