@@ -225,7 +225,10 @@ def node_figures(obs: Observer, t0: float, t1: float) -> dict:
     reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate_hz' in r[3]]
     windows = [np.array([float(v) for v in r[3].get('solve_times_ms', '').split()]) for r in reps]
     misses = [int(r[3]['deadline_misses']) for r in reps]
+    paths = [(float(r[3]['command_path_median_ms']), float(r[3]['command_path_max_ms'])) for r in reps
+             if 'command_path_median_ms' in r[3]]
     return {'windows': len(reps), 'rate': [float(r[3]['rate_hz']) for r in reps], 'misses': sum(misses),
+            'path_ms': np.array(paths).reshape(-1, 2),
             'solve_ms': np.concatenate(windows) if windows else np.zeros(0),
             'first_solve_ms': windows[0][0] if windows and windows[0].size else math.nan,
             'miss_windows': [(i, m, int(np.sum(w > 20.0))) for i, (m, w) in enumerate(zip(misses, windows)) if m],
@@ -279,6 +282,9 @@ def report(lat: dict, node: dict, sim: dict, u: np.ndarray, duration: float, cpu
           f"{np.median(rates) if rates else math.nan:.2f} Hz (min {min(rates) if rates else math.nan:.2f}), "
           f"deadline misses {node['misses']}, solve time median {ms(node['solve_ms'])} / p95 "
           f"{ms(node['solve_ms'], 95)} / max {ms(node['solve_ms'], 100)} ms over {node['solve_ms'].size} steps")
+    if node['path_ms'].size:
+        print(f"  nmpc_node's own path, the state callback's entry -> the command's publish: median of the windows' "
+              f"medians {np.median(node['path_ms'][:, 0]):.3f} ms, max {node['path_ms'][:, 1].max():.3f} ms")
     slow = sum(n for _, _, n in node['miss_windows'])
     print(f"  first step's solve (cold guess) {node['first_solve_ms']:.1f} ms; of the {node['misses']} misses, {slow} "
           f"are steps whose solve alone took > 20 ms; windows with misses (index 0.5 s each: misses, solves > 20 ms): "

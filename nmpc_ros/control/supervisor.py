@@ -48,6 +48,7 @@ class Window:
     iterations: list = field(default_factory=list)
     costs: list = field(default_factory=list)
     step_times: list = field(default_factory=list)
+    paths: list = field(default_factory=list)   # [s] a state's arrival in the node to its command's publish
     misses: int = 0
 
     def summary(self) -> dict:
@@ -57,7 +58,9 @@ class Window:
                 'solve_time_max_ms': float(1e3 * st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
                 'cost_median': float(np.median(self.costs)) if self.costs else float('nan'),
-                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
+                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses,
+                'command_path_median_ms': float(1e3 * np.median(self.paths)) if self.paths else 0.0,
+                'command_path_max_ms': float(1e3 * np.max(self.paths)) if self.paths else 0.0}
 
 
 class ControlLoop:
@@ -273,6 +276,10 @@ class ControlLoop:
 
     def deadline_missed(self):
         self.window.misses += 1
+
+    def command_path(self, seconds: float):
+        """Record the time [s] from a state's arrival to its command's publish (the caller's measure)."""
+        self.window.paths.append(seconds)
 
     def report(self) -> dict:
         """Figures of the steps since the last report (then forgotten), and the followed plan's start [s]."""
