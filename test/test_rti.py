@@ -89,9 +89,12 @@ def test_a_step_prepared_beforehand_equals_one_prepared_on_the_states_path():
     assert a.u == pytest.approx(b.u, abs=1e-12)
     assert ahead.finish().w == pytest.approx(late.finish().w, abs=1e-12)
     ahead.prepare(0.2, x_ref, u_ref)
+    assert ahead.step(x, x_ref, u_ref, 0.21).status == 'RTI feedback'  # a late state: the prepared QP still
+    ahead.finish()
+    ahead.prepare(0.26, x_ref, u_ref)
     other = x_ref.copy()
     other[:, 0] = 0.5   # another reference than prepared for: prepared again, on the state's path
-    assert ahead.step(x, other, u_ref, 0.2).status.endswith("(prepared on the state's path)")
+    assert ahead.step(x, other, u_ref, 0.26).status.endswith("(prepared on the state's path)")
 
 
 def test_problems_it_cannot_condense_are_refused():

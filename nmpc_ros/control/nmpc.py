@@ -9,7 +9,7 @@ with the previous primal and dual solution; 'codegen': the same step generated t
 
 Between steps, ``prepare`` (called once the command is out) moves the warm start to the predicted time of
 the next step (rti_split: and linearizes and condenses the QP there, so that a state waits for one QP
-solve); a step at another time, or with other references or weights, does it itself. An rti_split step
+solve); a step at another time does it itself (rti_split: only one with other references or weights). An rti_split step
 returns its command at once and its horizon from ``finish``.
 
 A full solve runs in a child process (solver_process) and is abandoned after ``state_timeout`` s: a
@@ -190,14 +190,15 @@ class NMPC:
                           sol if ok else None, converged=bool(sol.success or self.rti))
 
     def _feedback(self, x, x_ref, u_ref, t, prepared) -> StepResult:
-        """rti_split's step: the QP prepared for this time and these parameters (else prepared now, from the
-        warm start or the cold guess), solved for the state x."""
+        """rti_split's step: the QP prepared for these parameters (else prepared now, from the warm start or
+        the cold guess), solved for the state x. Prepared for another time (a late state) it is still one SQP
+        step from the point it was prepared at, the initial-state row set to x: only the references and
+        weights must be the ones of this step."""
         started, split, T = time.perf_counter(), self.solver.split, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
         p = self._parameters(x, x_ref, u_ref)
         nx = self.model.nx
-        ready = prepared is not None and abs(prepared[0] - t) < TIME_MATCH_S and \
-            np.array_equal(prepared[2].p[nx:], p[nx:])
+        ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
         if ready:
             q = prepared[2]
         elif self.previous is None or not 0 <= t - self.previous_t < T:
