@@ -7,8 +7,8 @@ carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the contr
 A control step runs when a state arrives at least one period (1/``rate``, in its stamps' time) after the
 state of the previous step, so that commands follow fresh states. States are taken and stepped on a thread
 of their own (nodes/dedicated.py), not by the executor; on a state the command is published first, then the
-predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate``
-on the node's clock (sim time with use_sim_time) steps the loop when no
+predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
+most 50 Hz) on the node's clock (sim time with use_sim_time) steps the loop when no
 state comes (the safe command, ERROR). A steady-clock watchdog on a thread of its own (not the executor's)
 keeps commanding the safe value if even the timer stops (/clock stopped with the simulator) or a step
 never returns (a stuck solve). A second publisher on the command topic (another controller) is reported
@@ -51,6 +51,7 @@ from .runner import main_for
 
 STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding step blocks for ever
 STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
+TIMER_MIN_PERIOD_S = 0.02  # [s] the timer (steps without a state, plan requests) runs at the rate, at most 50 Hz
 STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state thread to end
 REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
 GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
@@ -131,7 +132,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
                    for key in settings.ITERATION_LIMITS.get(p['solver'], ())}}
         self.live = {name: self.locked(apply) for name, apply in live.items()}
-        self.create_timer(1.0 / p['rate'], self.on_timer)
+        self.create_timer(max(1.0 / p['rate'], TIMER_MIN_PERIOD_S), self.on_timer)
         self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
         self.watchdog_stop = threading.Event()
         self.watchdog = threading.Thread(target=self.watch, name='nmpc_watchdog', daemon=True)
