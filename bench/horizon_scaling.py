@@ -41,7 +41,8 @@ TILT = 0.3  # [rad] off upright at the start of every run
 
 def per_step_ms(solver: str, n: int, steps: int) -> tuple:
     """(median and p99 solver time [ms] after the first step, median preparation time [ms], median iterations,
-    final |θ - π| [rad]) of a closed loop at horizon n."""
+    failed steps (their command 0 N, the controller's safe command), final |θ - π| [rad]) of a closed loop at
+    horizon n."""
     p = settings.configured('cartpole', solver=solver, horizon_steps=n)
     model = problems.model_of(p)
     ctrl = NMPC(model, p, n, p['dt'])
@@ -49,12 +50,13 @@ def per_step_ms(solver: str, n: int, steps: int) -> tuple:
     xs, us = ca.SX.sym('x', model.nx), ca.SX.sym('u', model.nu)
     plant = ca.Function('plant', [xs, us], [integrators.rk4(
         lambda x, u: (model.f(x, u), 0), xs, us, p['dt'], 10)[0]])  # the model, 10 RK4 steps per period
-    x, times, iters, prepare = np.array([0.0, math.pi - TILT, 0.0, 0.0]), [], [], []
+    x, times, iters, prepare, failed = np.array([0.0, math.pi - TILT, 0.0, 0.0]), [], [], [], 0
     for k in range(steps):
         r = ctrl.step(x, x_ref, u_ref, k * p['dt'])
         times.append(r.solve_time)
         iters.append(r.iterations)
-        x = np.asarray(plant(x, r.u)).ravel()
+        failed += not r.success
+        x = np.asarray(plant(x, r.u if r.success else np.zeros(model.nu))).ravel()
         started = time.perf_counter()
         ctrl.finish()
         ctrl.prepare((k + 1) * p['dt'], x_ref, u_ref)
@@ -62,7 +64,7 @@ def per_step_ms(solver: str, n: int, steps: int) -> tuple:
     ctrl.close()
     after = 1e3 * np.array(times[1:])
     return float(np.median(after)), float(np.percentile(after, 99)), 1e3 * float(np.median(prepare[1:])), \
-        float(np.median(iters[1:])), abs(x[1] - math.pi)
+        float(np.median(iters[1:])), failed, abs(x[1] - math.pi)
 
 
 def slope(ns, ms) -> float:
@@ -90,6 +92,7 @@ def main():
         print(f'{"  p99":8} ' + ' '.join(f'{row[1]:<9.3f}' for row in rows))
         print(f'{"  prep":8} ' + ' '.join(f'{row[2]:<9.3f}' for row in rows) + '  (NMPC.prepare after the step)')
         print(f'{"  iter":8} ' + ' '.join(f'{row[3]:<9g}' for row in rows))
+        print(f'{"  failed":8} ' + ' '.join(f'{row[4]:<9d}' for row in rows) + '  (steps, of ' + f'{args.steps})')
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -102,3 +102,18 @@ def test_problems_it_cannot_condense_are_refused():
         controller(method='single_shooting')
     with pytest.raises(ValueError, match='hard state bounds'):
         controller(state_bound_penalty=0.0)
+
+
+def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command():
+    ctrl = controller(horizon_steps=80)  # 4 s of an unstable pole: sensitivities beyond double precision
+    x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
+    x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
+    failed = []
+    for k in range(12):
+        r = ctrl.step(x, x_ref, u_ref, 0.05 * k)
+        assert r.success == bool(np.all(np.isfinite(r.u)))
+        if r.success:
+            x = ctrl.finish().x[1]
+        else:
+            failed.append(r.status)
+    assert failed and all('condensing overflowed' in s or 'box QP' in s for s in failed), failed

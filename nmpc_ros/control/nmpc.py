@@ -128,8 +128,11 @@ class NMPC:
             return
         warm = self.warm_start(elapsed)
         split = self.solver.split if self.split else None
-        q = split and split.prepare(warm.w, warm.lam_g, self._parameters(warm.w[split.x0_rows], x_ref, u_ref))
-        self.prepared = (t, warm, q)
+        try:
+            q = split and split.prepare(warm.w, warm.lam_g, self._parameters(warm.w[split.x0_rows], x_ref, u_ref))
+        except FloatingPointError:  # the step prepares again and fails with the reason
+            q = None
+        self.prepared = (t, warm, q) if q is not None or not split else None
 
     def _parameters(self, x, x_ref, u_ref) -> np.ndarray:
         return self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]))
@@ -199,17 +202,18 @@ class NMPC:
         p = self._parameters(x, x_ref, u_ref)
         nx = self.model.nx
         ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
-        if ready:
-            q = prepared[2]
-        elif self.previous is None or not 0 <= t - self.previous_t < T:
-            guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
-            q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
-        else:
-            warm = self._warm(prepared, t)
-            q = split.prepare(warm.w, warm.lam_g, p)
         try:
+            if ready:
+                q = prepared[2]
+            elif self.previous is None or not 0 <= t - self.previous_t < T:
+                guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]],
+                                                                T)
+                q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
+            else:
+                warm = self._warm(prepared, t)
+                q = split.prepare(warm.w, warm.lam_g, p)
             u, dU = split.feedback(q, x)
-        except (RuntimeError, np.linalg.LinAlgError) as e:  # the warm start stays
+        except (RuntimeError, np.linalg.LinAlgError, FloatingPointError) as e:  # the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, f'RTI feedback failed: {e}', 1,
                               time.perf_counter() - started, np.nan, None, converged=False)
         self.pending = (q, np.array(x, float), dU, t)

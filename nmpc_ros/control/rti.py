@@ -14,7 +14,10 @@ constraint, checked when built), one dense box-QP solve; the command is u_0 + dU
 recovers the whole step (w + dw and the QP's multipliers) for the prediction and the next linearization.
 
 Needs a problem whose constraints are all equalities with one row per state variable (multiple shooting's
-initial state and dynamics) and whose states are unbounded (soft state bounds): else ValueError.
+initial state and dynamics) and whose states are unbounded (soft state bounds): else ValueError. Condensing
+suits short horizons of an unstable model: the cart-pole's state sensitivities grow about e^(6 t/s), and
+from N = 60 (3 s) the condensed Hessian is beyond double precision (not positive definite, then overflow:
+FloatingPointError, a failed step); N = 40 works. Longer horizons need a stage-wise (Riccati) QP solver.
 """
 from dataclasses import dataclass
 
@@ -137,18 +140,23 @@ class RealTimeIteration:
         _, grad, g, J = self.jac(w, p)
         grad, g, J = np.array(grad.nonzeros()), np.array(g.nonzeros()), self._J.fill(J)
         JX, JU = J[:, self.X], J[:, self.U]
-        rhs = solve_triangular(JX, np.column_stack([tr.lbg - g, self.G, -JU]), lower=True, check_finite=False)
-        d, D, M = rhs[:, 0], rhs[:, 1:1 + self.nx], rhs[:, 1 + self.nx:]
-        T = np.zeros((w.size, self.U.size))
-        T[self.X], T[self.U] = M, np.eye(self.U.size)
-        HT = H @ T
-        Hc = T.T @ HT
-        Hc = 0.5 * (Hc + Hc.T)
-        s = np.zeros(w.size)
-        s[self.X] = d
-        E = np.zeros((w.size, self.nx))
-        E[self.X] = D
-        c, C = T.T @ (H @ s + grad), HT.T @ E
+        with np.errstate(over='ignore', invalid='ignore'):
+            rhs = solve_triangular(JX, np.column_stack([tr.lbg - g, self.G, -JU]), lower=True, check_finite=False)
+            d, D, M = rhs[:, 0], rhs[:, 1:1 + self.nx], rhs[:, 1 + self.nx:]
+            T = np.zeros((w.size, self.U.size))
+            T[self.X], T[self.U] = M, np.eye(self.U.size)
+            HT = H @ T
+            Hc = T.T @ HT
+            Hc = 0.5 * (Hc + Hc.T)
+            s = np.zeros(w.size)
+            s[self.X] = d
+            E = np.zeros((w.size, self.nx))
+            E[self.X] = D
+            c, C = T.T @ (H @ s + grad), HT.T @ E
+        if not (np.all(np.isfinite(Hc)) and np.all(np.isfinite(c)) and np.all(np.isfinite(C))):
+            raise FloatingPointError(f'condensing overflowed: the state sensitivities over {tr.N} intervals grow '
+                                     'beyond floating point (an unstable model over a long horizon); use fewer '
+                                     'intervals or the solver rti')
         regularized = 0.0
         try:
             np.linalg.cholesky(Hc)
