@@ -22,6 +22,7 @@ asked the planner for itself (at start-up, and again on ~/replan), a plan handed
 setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
 clients ask the planner for are answers to them, never commands to this controller.
 """
+import gc
 import os
 import sys
 import threading
@@ -138,6 +139,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.watchdog = threading.Thread(target=self.watch, name='nmpc_watchdog', daemon=True)
         self.watchdog.start()
         sys.setswitchinterval(GIL_SWITCH_S)
+        gc.collect()
+        gc.freeze()  # the ~70 000 objects of the imports and the solver out of the collector's scans (a full
+        #              collection of them took 36 ms on a busy machine: a step that met one missed its deadline)
         with self.lock:  # last: its thread steps the loop from now on
             self.state_sub = DedicatedSubscription(self, self.io.state_type, self.io.state_topic, self.on_state,
                                                    DEPTH_1, 'nmpc_state')
