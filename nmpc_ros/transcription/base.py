@@ -112,8 +112,7 @@ class Transcription:
     # -- building blocks for subclasses -------------------------------------------------------------
     def _new(self, kind, s, n, lb, ub) -> ca.SX:
         sym = ca.SX.sym(f'{kind}{len(self._vars)}', n)
-        self._vars.append(Var(kind, s, sym, np.broadcast_to(lb, (n,)).astype(float),
-                              np.broadcast_to(ub, (n,)).astype(float)))
+        self._vars.append(Var(kind, s, sym, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float)))
         return sym
 
     def state(self, s) -> ca.SX:
@@ -128,8 +127,7 @@ class Transcription:
 
     def _add_g(self, expr, lb, ub, s):
         n = expr.numel()
-        self._g.append(Con(expr, np.broadcast_to(lb, (n,)).astype(float), np.broadcast_to(ub, (n,)).astype(float),
-                           s))
+        self._g.append(Con(expr, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float), s))
 
     def equal(self, expr, s):
         """Constraint expr = 0, belonging to time s·T."""
