@@ -116,6 +116,13 @@ def test_fatrop_on_hermite_simpson_finds_the_ipopt_optimum_of_every_fixed_time_p
     assert np.allclose(plan.trajectory.raw['Xm'], reference.raw['Xm'], atol=1e-4)
 
 
+def test_fatrop_leaves_a_free_goal_component_free(cartpole_planner):
+    """A NaN goal component: that terminal row is unbounded, which fatrop skips (decided per solve)."""
+    reference = cartpole_planner.plan(goal=[np.nan, np.pi, 0, 0], knots=30).trajectory
+    plan = planner_for('cartpole', solver='fatrop').plan(goal=[np.nan, np.pi, 0, 0], knots=30)
+    assert plan.success and plan.trajectory.cost == pytest.approx(reference.cost, rel=1e-6)
+
+
 def test_fatrop_with_a_free_final_time_is_refused():
     with pytest.raises(planner.PlanRequestError, match='needs a fixed final time'):
         planner_for('lander', solver='fatrop').plan()
