@@ -118,7 +118,8 @@ class Planner:
             fatrop = p['solver'] == 'fatrop'
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
                                       degree=p['radau_degree'], stagewise=fatrop)
-            solver = OCPSolver(tr, p['solver'], problems.solver_options(p), progress=p['solver'] in SOLVERS_WITH_PROGRESS)
+            solver = OCPSolver(tr, p['solver'], problems.solver_options(p),
+                               progress=p['solver'] in SOLVERS_WITH_PROGRESS)
             if fatrop:
                 solver.solver = SolverProcess(solver.solver, p['solve_timeout'])
             self._solvers[key] = solver
