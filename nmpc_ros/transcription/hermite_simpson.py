@@ -42,6 +42,7 @@ class HermiteSimpson(Transcription):
         N, m = self.N, self.ocp.model
         x, u = self.state(0.0), self.control(0.0)
         X, U, Xm, Um = [x], [u], [], []
+        f1 = self.f(x, u)  # f_0
         for k in range(N):
             sm, s1 = (k + 0.5) / N, (k + 1) / N
             if self.stagewise:
@@ -58,7 +59,8 @@ class HermiteSimpson(Transcription):
             if k == 0:
                 self.initial_state(x)
             self.stage(x, u, k / N)
-            f0, f1 = self.f(x, u), self.f(z_x, z_u)
+            f0 = self.f(x, u) if self.stagewise and k else f1  # separated: f_k is interval k-1's f_{k+1}
+            f1 = self.f(z_x, z_u)
             interpolant = (x + z_x) / 2 + h / 8 * (f0 - f1)
             if self.stagewise:
                 xm = interpolant
