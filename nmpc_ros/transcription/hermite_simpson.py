@@ -10,8 +10,9 @@ so the form above does not fit. Lifted, it does: stage k's state is (x_k, u_k), 
 z_k, a copy of (x_{k+1}, u_{k+1}); the dynamics are (x_{k+1}, u_{k+1}) = z_k. The midpoint state is
 eliminated (compressed form: x_m is the interpolant above, written with z_k; its state bounds become
 inequality rows), so the Simpson defect and the interval's cost belong to stage k alone. Same optimum as
-the separated form; per interval nx + nu more variables and equalities, nx fewer of each for x_m.
-``structure`` gives fatrop that layout.
+the separated form; per interval nx + nu more variables and equalities, nx fewer of each for x_m. (x_m
+kept as a stage control also fits, but fatrop then stalled on the quadrotor's flip.) ``structure`` gives
+fatrop that layout.
 
 Interpolation: state cubic (Hermite through x_k with slopes f_k, f_m, f_{k+1}), control quadratic
 through u_k, u_m, u_{k+1}.
