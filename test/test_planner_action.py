@@ -22,12 +22,8 @@ def planner():
 def send(ros, client, goal, cancel_after=None, timeout=60.0):
     """(status, result, feedback list) of ``goal``; cancel once ``cancel_after`` feedbacks arrived."""
     feedback = []
-    for _ in range(4):  # a goal sent before the server's reader matched is lost (the graph can still show a
-        # killed planner's server, from an earlier test, for the DDS lease): unanswered, it is sent again
-        sent = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
-        if ros.spin_until(sent.done, timeout / 4):
-            break
-    assert sent.done(), 'goal not answered'
+    sent = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
+    assert ros.spin_until(sent.done, timeout), 'goal not answered'
     handle = sent.result()
     assert handle.accepted
     result = handle.get_result_async()
