@@ -5,18 +5,14 @@ PlanTrajectory) takes the service's request as its goal, sends one feedback per 
 sqpmethod), stops the solve when the goal is cancelled, and returns the service's response as its
 result. A successful plan is also published on ~/trajectory (transient-local: late subscribers get the
 last plan) for display (RViz, ros2 topic echo); no controller follows that topic. Every request's
-outcome goes to /diagnostics. After a service call both are published by a thread of their own,
-REPORT_DELAY_S after the answer: the resampled display trajectory takes milliseconds to build, which are
-then neither on the caller's round trip nor contending for the GIL while the answer goes out. The node
-spins two threads: a solve does not block its other callbacks (parameters, graph queries, cancel
-requests), and requests are solved one at a time in arrival order: a request arriving during a solve
-waits for it to finish.
+outcome goes to /diagnostics. The node spins two threads: a solve does not block its other callbacks
+(parameters, graph queries, cancel requests), and requests are solved one at a time in arrival order: a
+request arriving during a solve waits for it to finish.
 
 Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
 action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
 """
 import os
-import queue
 import threading
 import time
 import traceback
@@ -34,7 +30,6 @@ from .messages import diagnostics, trajectory_msg
 from .runner import main_for
 
 SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
-REPORT_DELAY_S = 0.005   # [s] from a service's answer to its plan's ~/trajectory and /diagnostics
 
 class PlannerNode(ConfiguredNode):
     def __init__(self):
@@ -45,9 +40,6 @@ class PlannerNode(ConfiguredNode):
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.solving = threading.Lock()
-        self.reports = queue.SimpleQueue()   # (due time [s, monotonic], publish) in answer order; None: stop
-        self.reporter = threading.Thread(target=self._publish_reports, name='planner_reports', daemon=True)
-        self.reporter.start()
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
@@ -58,18 +50,7 @@ class PlannerNode(ConfiguredNode):
 
     def on_plan(self, req, res):
         with self.solving:
-            res, publish = self._plan(req, res)
-        self.reports.put((time.monotonic() + REPORT_DELAY_S, publish))
-        return res
-
-    def _publish_reports(self):
-        while (report := self.reports.get()) is not None:
-            due, publish = report
-            time.sleep(max(0.0, due - time.monotonic()))
-            try:
-                publish()
-            except Exception:  # a report that fails must not stop the ones after it
-                self.get_logger().error(traceback.format_exc())
+            return self._plan(req, res)
 
     def on_goal(self, goal):
         """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
@@ -80,8 +61,7 @@ class PlannerNode(ConfiguredNode):
             return goal.is_cancel_requested
 
         with self.solving:
-            res, publish = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
-        publish()
+            res = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
         if goal.is_cancel_requested:
             res.success, res.message = False, f'cancelled after {res.iterations} iterations'
             goal.canceled()
@@ -92,8 +72,7 @@ class PlannerNode(ConfiguredNode):
         return res
 
     def _plan(self, req, res, listener=None):
-        """Fill ``res`` (the service response or the action result: same fields) for request ``req``;
-        returns it and the publishing of its display trajectory and diagnostics, to be called."""
+        """Fill ``res`` (the service response or the action result: same fields) for request ``req``."""
         res.robot = self.p['robot']
         joints = self.planner.model.joint_names
         try:
@@ -112,20 +91,19 @@ class PlannerNode(ConfiguredNode):
         if plan.dense is not None:
             res.dense_trajectory = trajectory_msg(joints, *plan.dense)
         res.cost, res.solve_time, res.iterations = float(tr.cost), float(tr.solve_time), int(tr.iterations)
-
-        def publish():
-            if plan.success:
-                published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
-                self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
-            self._report('OK' if plan.success else 'ERROR', plan.message,
-                         {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
-                          'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
-        return res, publish
+        if plan.success:
+            published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
+            self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
+        self._report('OK' if plan.success else 'ERROR', plan.message,
+                     {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
+                      'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
+        return res
 
     def _refuse(self, res, message):
         self.get_logger().warn(message)
         res.success, res.message = False, message
-        return res, lambda: self._report('ERROR', message, {})
+        self._report('ERROR', message, {})
+        return res
 
     def _report(self, level, message, values):
         self.diag_pub.publish(diagnostics(self.status_name('plan_trajectory'), level, message, values,
@@ -133,10 +111,7 @@ class PlannerNode(ConfiguredNode):
 
 
     def close(self):
-        """The reports still due, then the action server: destroyed with the node, its pending futures
-        complain at exit."""
-        self.reports.put(None)
-        self.reporter.join(timeout=1.0)
+        """The action server first: destroyed with the node, its pending futures complain at exit."""
         self.action.destroy()
 
 
