@@ -40,7 +40,9 @@ def test_nmpc_node_publishes_the_horizon_from_the_current_state(ros, spawn):
     spawn(node_argv('sim_node', CARTPOLE_YAML))
     spawn(node_argv('nmpc_node', CARTPOLE_YAML))
     with ros.record(JointState, '/joint_states') as states:
-        msgs = ros.messages(MarkerArray, '/nmpc_node/markers', 10, timeout=30.0)
+        # 50 horizons (1 s at 50 Hz): in CI all of the first 10 came from states sent before the
+        # recorder's subscription had matched
+        msgs = ros.messages(MarkerArray, '/nmpc_node/markers', 50, timeout=30.0)
     recorded = {round(seconds(s.header.stamp), 6): s for _, s in states}   # [s], to the µs: stamps are ns
     # the latest horizon whose state this recorder saw (the first ones may come from states sent before
     # its subscription was matched)
