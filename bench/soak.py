@@ -178,7 +178,8 @@ def main() -> int:
         if now >= next_sample:
             rss = {pids[p]: rss_mb(p) for p in pids}
             samples.append({'t_s': round(now - start, 1), 'rss_mb': rss, 'misses': got['misses'],
-                            'commands': got['cmds'], 'max_gap_s': round(got['max_gap'], 3), 'upright': got['upright'] / max(got['states'], 1),
+                            'commands': got['cmds'], 'max_gap_s': round(got['max_gap'], 3),
+                            'upright': got['upright'] / max(got['states'], 1),
                             'load': os.getloadavg()[0]})
             got.update(misses=0, cmds=0, upright=0, states=0, max_gap=0.0)
             print(json.dumps(samples[-1]), flush=True)

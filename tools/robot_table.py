@@ -44,7 +44,7 @@ START, END = '<!-- robot-table:start -->', '<!-- robot-table:end -->'
 def launch(robot, mode, duration, out: Path, sets=(), pushes=(), reuse=False) -> dict:
     """One run's JSON summary (or {'error': ...}); ``reuse``: the summary a previous run left, if any."""
     if sets or pushes:   # a folder per variant: the plot is named <robot>_<mode>.png
-        out = out / 'variants' / '_'.join(short(v) for v in [*sets, *pushes])
+        out = out / 'variants' / '_'.join([*(short(v) for v in sets), *pushes])
     out.mkdir(parents=True, exist_ok=True)
     summary = out / f'{robot}_{mode}.json'
     if reuse and summary.exists():
@@ -66,7 +66,7 @@ def launch(robot, mode, duration, out: Path, sets=(), pushes=(), reuse=False) ->
 
 
 def short(setting: str) -> str:
-    """A --set or --push value as the table says it: 'sim_node.body_mass_scale.link1=0.9' -> 'link1=0.9'."""
+    """A --set value as the table says it: 'sim_node.body_mass_scale.link1=0.9' -> 'link1=0.9'."""
     key, eq, value = setting.partition('=')
     return key.rpartition('.')[2] + eq + value
 
