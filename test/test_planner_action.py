@@ -19,11 +19,11 @@ def planner():
     p.stop()
 
 
-def send(ros, client, goal, cancel_after=None, timeout=60.0):
+def send(ros, client, goal, planner, cancel_after=None, timeout=60.0):
     """(status, result, feedback list) of ``goal``; cancel once ``cancel_after`` feedbacks arrived."""
     feedback = []
     sent = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
-    assert ros.spin_until(sent.done, timeout), 'goal not answered'
+    assert ros.spin_until(sent.done, timeout), f'goal not answered; {len(feedback)} feedbacks; planner:\n{planner.output}'
     handle = sent.result()
     assert handle.accepted
     result = handle.get_result_async()
@@ -44,7 +44,7 @@ def test_feedback_per_iteration_and_the_services_result(ros, planner):
     try:
         assert ros.spin_until(client.server_is_ready, 30.0), planner.output
         fields = dict(horizon=2.0, knots=50, method='hermite_simpson', dense_samples=20)
-        status, result, feedback = send(ros, client, Action.Goal(**fields))
+        status, result, feedback = send(ros, client, Action.Goal(**fields), planner)
         service = ros.call(PlanTrajectory, NAME, PlanTrajectory.Request(**fields), timeout=60.0)
     finally:
         client.destroy()
@@ -65,7 +65,7 @@ def test_cancel_stops_the_solve(ros, planner):
     try:
         assert ros.spin_until(client.server_is_ready, 30.0), planner.output
         # ~4 s to solve on this machine (N = 400): cancelled after 3 iterations.
-        status, result, feedback = send(ros, client, Action.Goal(horizon=2.0, knots=400), cancel_after=3)
+        status, result, feedback = send(ros, client, Action.Goal(horizon=2.0, knots=400), planner, cancel_after=3)
         after = ros.call(PlanTrajectory, NAME, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=30.0)
     finally:
         client.destroy()
