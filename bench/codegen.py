@@ -1,14 +1,15 @@
 """Benchmark (issue 15): the generated C NMPC step, alone and through the controller, beside the Python
-RTI, fatrop + JIT and do-mpc on the same closed loop (bench/nmpc_closed_loop.py's problem and plant).
+RTI (one call, and split into preparation and feedback: rti_split), fatrop + JIT and do-mpc on the same closed
+loop (bench/nmpc_closed_loop.py's problem and plant).
 
     python bench/codegen.py [--runs R]
 
 C alone: the example program (nmpc_ros/codegen/c/example.c) linked to the cached libnmpc.so, timing
 nmpc_solve with clock_gettime over a 100-step closed loop on its own model (the step's own warm start);
 median over R runs. Through the controller: ControlLoop.step as nmpc_node calls it with solver codegen
-(the call through ctypes is the 'solver' column). Through the node: sim_node and nmpc_node over DDS
-(bench/nmpc_node_rate.py), NODE_S s of closed loop per solver and run, the solve times nmpc_node reports on
-/diagnostics and the /joint_states stamp -> command latency. Target: <= 0.5 ms per step at N = 40.
+(the call through ctypes is the 'solver' column; for rti_split the feedback phase). Through the node:
+sim_node and nmpc_node over DDS (bench/nmpc_node_rate.py), NODE_S s of closed loop per solver and run, the
+solve times nmpc_node reports on /diagnostics and the /joint_states stamp -> command latency. Target: <= 0.5 ms per step at N = 40.
 """
 import argparse
 import re
@@ -36,7 +37,7 @@ from nmpc_ros.control.nmpc import NMPC  # noqa: E402
 
 TARGET_MS = 0.5
 NODE_S = 10.0                      # [s] of closed loop over DDS per solver and run
-NODE_SOLVERS = ('codegen', 'fatrop')  # fatrop: the node's default (JIT, config/cartpole.yaml)
+NODE_SOLVERS = ('codegen', 'rti_split', 'fatrop')  # fatrop: the node's default (JIT, config/cartpole.yaml)
 
 
 def c_alone(runs: int) -> list:
@@ -95,7 +96,7 @@ def main():
     p = problem_of(p0, problems.model_of(p0))
     print('C step alone (example program, 100 steps per run):')
     alone = c_alone(args.runs)
-    controllers = [Ours('codegen'), Ours('rti'), Ours('fatrop', JIT, '+jit')] + \
+    controllers = [Ours('codegen'), Ours('rti'), Ours('rti_split'), Ours('fatrop', JIT, '+jit')] + \
         [c for c in peers(p, 'interval') if c.name == 'do-mpc']
     plant = Plant(p)
     runs = [run_once(controllers, p, plant, r) for r in range(args.runs)]
@@ -104,14 +105,15 @@ def main():
     print()
     print_table(rows)
     print('(dθ here: against ours codegen; wall: the whole ControlLoop.step, solver: the nlpsol call, for '
-          'codegen the ctypes call)')
+          'codegen the ctypes call, for rti_split the feedback phase; its wall includes the preparation, which '
+          'this loop does not call apart)')
     median = float(np.median(alone))
     by_name = {r['name']: r for r in rows}
     print(f'\nC step alone: median of {args.runs} run medians {median:.3f} ms (runs: '
           f'{", ".join(f"{a:.3f}" for a in alone)}); target <= {TARGET_MS} ms: '
           f'{"met" if median <= TARGET_MS else "NOT met"}')
     ours = by_name['ours codegen']
-    for name in ('ours rti', 'ours fatrop+jit', 'do-mpc'):
+    for name in ('ours rti', 'ours rti_split', 'ours fatrop+jit', 'do-mpc'):
         if name in by_name:
             r = by_name[name]
             print(f'  {name:16} / ours codegen: wall {r["wall"][0] / ours["wall"][0]:5.1f}x, solver '

@@ -4,6 +4,11 @@ balancing). Reports the achieved control rate and deadline misses (nmpc_node's /
 from a /joint_states stamp to the command's arrival, and the simulator's real-time factor.
 
     python bench/nmpc_node_rate.py [--duration S] [--runs R] [--params-file config/cartpole.yaml]
+                                   [--rate HZ] [--solver NAME]
+
+--rate sets nmpc_node's control rate (the model's dt unchanged) and sim_node's /joint_states rate to it
+when above the file's 100 Hz (the node steps on the first state a period after the last one's); --solver
+nmpc_node's solver.
 
 This process is the observer: a separate process like the sim, subscribing /joint_states,
 /effort_controller/commands and /nmpc_node/predicted_trajectory. nmpc_node publishes its prediction right
@@ -136,8 +141,8 @@ class QuietNode(NodeProcess):
             self.lines.append(line.rstrip())
 
 
-def start_nodes(params_file: Path, nmpc_params: dict) -> list:
-    return [QuietNode('sim_node', node_argv('sim_node', [params_file], {})),
+def start_nodes(params_file: Path, nmpc_params: dict, sim_params: dict) -> list:
+    return [QuietNode('sim_node', node_argv('sim_node', [params_file], sim_params)),
             QuietNode('nmpc_node', node_argv('nmpc_node', [params_file], {'min_subscribers': 2, **nmpc_params}))]
 
 
@@ -220,7 +225,10 @@ def node_figures(obs: Observer, t0: float, t1: float) -> dict:
     reps = [r for r in obs.reports if t0 < r[0] <= t1 and 'rate_hz' in r[3]]
     windows = [np.array([float(v) for v in r[3].get('solve_times_ms', '').split()]) for r in reps]
     misses = [int(r[3]['deadline_misses']) for r in reps]
+    paths = [(float(r[3]['command_path_median_ms']), float(r[3]['command_path_max_ms'])) for r in reps
+             if 'command_path_median_ms' in r[3]]
     return {'windows': len(reps), 'rate': [float(r[3]['rate_hz']) for r in reps], 'misses': sum(misses),
+            'path_ms': np.array(paths).reshape(-1, 2),
             'solve_ms': np.concatenate(windows) if windows else np.zeros(0),
             'first_solve_ms': windows[0][0] if windows and windows[0].size else math.nan,
             'miss_windows': [(i, m, int(np.sum(w > 20.0))) for i, (m, w) in enumerate(zip(misses, windows)) if m],
@@ -245,11 +253,11 @@ def ms(v, q=None) -> str:
     return f'{(np.median(v) if q is None else (v.max() if q == 100 else np.percentile(v, q))):.2f}'
 
 
-def report(lat: dict, node: dict, sim: dict, u: np.ndarray, duration: float, cpu: dict):
+def report(lat: dict, node: dict, sim: dict, u: np.ndarray, duration: float, cpu: dict, rate: float = 50.0):
     per = lat['period_ms']
     missing = f'; {lat["missing_state"]} stamps not seen on /joint_states' if lat['missing_state'] else ''
     print(f'closed loop: {duration:.1f} s on the observer clock from the first prediction; {lat["steps"]} steps '
-          f'(expected {duration * 50:.0f} at 50 Hz)')
+          f'(expected {duration * rate:.0f} at {rate:g} Hz)')
     how = ('paired by arrival order (same count, each prediction between its command and the next)' if lat['by_order']
            else f'NOT paired by order: each prediction taken with the last command before it; {lat["unpaired"]} '
                 f'commands without a prediction (the node\'s fallback or safe commands)')
@@ -264,15 +272,19 @@ def report(lat: dict, node: dict, sim: dict, u: np.ndarray, duration: float, cpu
           f'{ms(lat["lat_dds_ms"], 99)} ms, max {ms(lat["lat_dds_ms"], 100)} ms')
     print(f'  /joint_states newer than the one used had arrived before the command in '
           f'{100 * np.mean(lat["newer"] > 0):.0f}% of steps (median {np.median(lat["newer"]):.0f} per step): the node '
-          f'samples the latest state at its own 50 Hz tick, so the phase between that tick and the sim\'s 100 Hz '
-          f'publishing adds 0..10 ms to the solve time')
+          f'steps on the first state a period after the last one\'s; a newer one came while it computed')
+    late = 1.5e3 / rate
     print(f'achieved rate (observer, prediction receive times): {1e3 / np.mean(per):.2f} Hz; period median '
-          f'{ms(per)} ms, p99 {ms(per, 99)} ms, max {ms(per, 100)} ms; periods > 30 ms: {int(np.sum(per > 30))}')
+          f'{ms(per)} ms, p99 {ms(per, 99)} ms, max {ms(per, 100)} ms; periods > {late:g} ms: '
+          f'{int(np.sum(per > late))}')
     rates = node['rate']
     print(f"nmpc_node /diagnostics ({node['windows']} windows at 2 Hz): rate median "
           f"{np.median(rates) if rates else math.nan:.2f} Hz (min {min(rates) if rates else math.nan:.2f}), "
           f"deadline misses {node['misses']}, solve time median {ms(node['solve_ms'])} / p95 "
           f"{ms(node['solve_ms'], 95)} / max {ms(node['solve_ms'], 100)} ms over {node['solve_ms'].size} steps")
+    if node['path_ms'].size:
+        print(f"  nmpc_node's own path, the state callback's entry -> the command's publish: median of the windows' "
+              f"medians {np.median(node['path_ms'][:, 0]):.3f} ms, max {node['path_ms'][:, 1].max():.3f} ms")
     slow = sum(n for _, _, n in node['miss_windows'])
     print(f"  first step's solve (cold guess) {node['first_solve_ms']:.1f} ms; of the {node['misses']} misses, {slow} "
           f"are steps whose solve alone took > 20 ms; windows with misses (index 0.5 s each: misses, solves > 20 ms): "
@@ -303,12 +315,12 @@ def measure(executor, obs, procs, duration: float):
             t1 - t0, cpu)
 
 
-def run_once(executor, params_file: Path, duration: float, nmpc_params=None):
-    """Start the nodes (nmpc_node with ``nmpc_params`` {name: value} over the file's), record ``duration`` s
-    with a fresh observer, stop them; the figures, or None."""
+def run_once(executor, params_file: Path, duration: float, nmpc_params=None, sim_params=None):
+    """Start the nodes (nmpc_node with ``nmpc_params``, sim_node with ``sim_params`` {name: value} over the
+    file's), record ``duration`` s with a fresh observer, stop them; the figures, or None."""
     obs = Observer()
     executor.add_node(obs)
-    procs = start_nodes(params_file, nmpc_params or {})
+    procs = start_nodes(params_file, nmpc_params or {}, sim_params or {})
     for p in procs:
         print(f'  {p.name} (pid {p.proc.pid}): {shlex.join(p.argv)}')
     try:
@@ -344,7 +356,11 @@ def main():
     ap.add_argument('--duration', type=float, default=30.0, help='seconds of closed loop to record')
     ap.add_argument('--runs', type=int, default=1, help='closed loops, each with freshly started nodes')
     ap.add_argument('--params-file', type=Path, default=ROOT / 'config' / 'cartpole.yaml')
+    ap.add_argument('--rate', type=float, default=50.0, help='nmpc_node control rate [Hz]')
+    ap.add_argument('--solver', default='', help='nmpc_node solver ("" = the file\'s)')
     args = ap.parse_args()
+    nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {})}
+    sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}
     started = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, '
           f'ROS_AUTOMATIC_DISCOVERY_RANGE LOCALHOST; load average {load()} (1/5/15 min, {os.cpu_count()} cores))')
@@ -354,10 +370,10 @@ def main():
     try:
         for k in range(args.runs):
             print(f'\n--- run {k + 1} of {args.runs}')
-            figures = run_once(executor, args.params_file, args.duration)
+            figures = run_once(executor, args.params_file, args.duration, nmpc_params, sim_params)
             if figures is None:
                 raise SystemExit('bench: the closed loop did not start (no prediction) or a node died')
-            report(*figures)
+            report(*figures, rate=args.rate)
             runs.append(figures)
     finally:
         executor.shutdown()

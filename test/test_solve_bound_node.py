@@ -52,8 +52,10 @@ def test_the_node_keeps_stepping_through_solves_that_never_return(ros, spawn):
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_a_node_stuck_in_a_callback_stops_on_a_signal_within_a_second(ros, spawn, sig):
-    """The test hook blocks a control step for ever (as a solve in C code would): the runner's own thread
-    stops the node 0.8 s after the signal (STOP_GRACE_S) and exits with code 1."""
+    """The test hook blocks a control step for ever (as a solve in C code would): stepped on a state, on
+    nmpc_node's state thread, the node stops without it 0.5 s after the signal (nmpc_node.STATE_THREAD_STOP_S);
+    stepped by the timer, in an executor callback, the runner's own thread stops the node 0.8 s after the
+    signal (runner.STOP_GRACE_S). Either way it exits with code 1."""
     env = dict(os.environ, NMPC_ROS_TEST_STALL_AFTER_STEPS='5')
     nmpc = spawn(node_argv('nmpc_node', CARTPOLE_YAML), env=env)
     pub = ros.publisher(JointState, STATES, timeout=30.0)
@@ -66,4 +68,5 @@ def test_a_node_stuck_in_a_callback_stops_on_a_signal_within_a_second(ros, spawn
     took = time.monotonic() - started
     print(f'\nstopped {took:.2f} s after {signal.Signals(sig).name}')
     assert took < 1.5, took
-    assert 'a callback has not returned 0.8 s after the signal' in nmpc.output
+    assert ('a control step has not returned 0.5 s after the stop' in nmpc.output or
+            'a callback has not returned 0.8 s after the signal' in nmpc.output)

@@ -4,7 +4,13 @@ Each step solves min ∫ (x - x_ref)'Q(x - x_ref) + (u - u_ref)'R(u - u_ref) dt 
 a terminal cost), starting at the measured state, warm-started by the previous solution moved forward by
 the time elapsed since it was computed (the control period need not equal dt). Schemes: a full solve
 (ipopt, fatrop, sqpmethod) or real-time iteration ('rti': one SQP step per control period, warm-started
-with the previous primal and dual solution; 'codegen': the same step generated to C and loaded).
+with the previous primal and dual solution; 'codegen': the same step generated to C and loaded;
+'rti_split': that step split into preparation and feedback, control/rti.py).
+
+Between steps, ``prepare`` (called once the command is out) moves the warm start to the predicted time of
+the next step (rti_split: and linearizes and condenses the QP there, so that a state waits for one QP
+solve); a step at another time does it itself (rti_split: only one with other references or weights). An rti_split step
+returns its command at once and its horizon from ``finish``.
 
 A full solve runs in a child process (solver_process) and is abandoned after ``state_timeout`` s: a
 command computed later would come from a state the supervisor already calls stale, and fatrop can loop
@@ -12,6 +18,7 @@ for ever (README "Bad input"). An abandoned step fails like any failed solve (no
 the next one starts from the same warm start, moved on).
 """
 import threading
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -20,11 +27,14 @@ from .. import problems, transcription
 from ..codegen import library
 from ..solver_process import SolveAbandoned, SolverProcess
 from ..solvers import OCPSolver, merge
+from ..trajectory import Trajectory
+from .rti import RealTimeIteration
 
 # One SQP iteration per step; the QP solver is capped too (an uncapped qrqp took ~90 ms on a few steps).
 RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp',
                'qpsol_options': {'max_iter': 50, 'print_iter': False, 'print_header': False,
                                  'error_on_fail': False}}
+TIME_MATCH_S = 1e-6  # a step this close to the time a warm start was prepared for [s] uses it
 
 
 @dataclass
@@ -56,7 +66,9 @@ class NMPC:
         tr = transcription.create(method, ocp, N, integrator=params['integrator'], steps=params['integrator_steps'],
                                   degree=params['radau_degree'])
         self.backend, self.options = params['solver'], problems.solver_options(params)
-        self.rti = self.backend in ('rti', 'codegen')
+        self.rti = self.backend in ('rti', 'codegen', 'rti_split')
+        self.split = self.backend == 'rti_split'
+        self.pending = None           # rti_split: (Prepared, x0, dU, t) of the step whose finish is due
         self.deadline = params['state_timeout']
         self.cflags = None
         if self.backend == 'codegen':
@@ -66,6 +78,7 @@ class NMPC:
         self.rebuilt = None           # a solver built in the background with new options (see set_options)
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
+        self.prepared = None          # (t [s], warm start, rti_split's Prepared or None) for the next step
 
     def _build(self, tr, options) -> OCPSolver:
         """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
@@ -74,6 +87,8 @@ class NMPC:
         solver = OCPSolver(tr, backend, nlpsol_options)
         if self.backend == 'codegen':
             solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)
+        elif self.split:
+            solver.split = RealTimeIteration(tr, solver.solver)
         elif not self.rti:  # (one SQP iteration with a capped QP is bounded by itself)
             solver.solver = SolverProcess(solver.solver, self.deadline)
         return solver
@@ -101,7 +116,32 @@ class NMPC:
 
     def reset(self):
         """Forget the warm start (e.g. after a jump in the state or the reference)."""
-        self.previous = None
+        self.previous, self.prepared, self.pending = None, None, None
+
+    def prepare(self, t: float, x_ref, u_ref):
+        """Work for a step expected at time t [s] with references x_ref (N+1, nx), u_ref (N+1, nu), done before
+        its state arrives: the warm start moved to t, and for rti_split the QP around it."""
+        self.finish()
+        elapsed = t - self.previous_t
+        if self.previous is None or not 0 <= elapsed < self.N * self.dt:
+            self.prepared = None
+            return
+        warm = self.warm_start(elapsed)
+        split = self.solver.split if self.split else None
+        try:
+            q = split and split.prepare(warm.w, warm.lam_g, self._parameters(warm.w[split.x0_rows], x_ref, u_ref))
+        except FloatingPointError:  # the step prepares again and fails with the reason
+            q = None
+        self.prepared = (t, warm, q) if q is not None or not split else None
+
+    def _parameters(self, x, x_ref, u_ref) -> np.ndarray:
+        return self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]))
+
+    def _warm(self, prepared, t: float):
+        """The warm start for a step at t [s]: the ``prepared`` one if it was prepared for t."""
+        if prepared is not None and abs(prepared[0] - t) < TIME_MATCH_S:
+            return prepared[1]
+        return self.warm_start(t - self.previous_t)
 
     def horizon_times(self, t0: float) -> np.ndarray:
         """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
@@ -128,6 +168,9 @@ class NMPC:
         if self.rebuilt is not None:
             _stop(self.solver)
             (self.solver, self.options), self.rebuilt = self.rebuilt, None
+        prepared, self.prepared = self.prepared, None
+        if self.split:
+            return self._feedback(x, x_ref, u_ref, t, prepared)
         reference = np.hstack([x_ref, u_ref])
         prev, T = self.previous, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
@@ -136,7 +179,7 @@ class NMPC:
                 guess = ([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]], T)
                 sol = self.solver.solve(x, T=T, reference=reference, guess=guess)
             else:
-                sol = self.solver.solve(x, T=T, reference=reference, warm=self.warm_start(t - self.previous_t))
+                sol = self.solver.solve(x, T=T, reference=reference, warm=self._warm(prepared, t))
         except SolveAbandoned as e:  # a failed solve without an iterate: the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, str(e), 0, self.deadline, np.nan, None,
                               converged=False)
@@ -148,6 +191,54 @@ class NMPC:
         status = f'{sol.status}: stopped at a feasible iterate (violation {sol.violation:.1e})' if usable else sol.status
         return StepResult(sol.u[0].copy(), bool(ok), status, sol.iterations, sol.solve_time, sol.cost,
                           sol if ok else None, converged=bool(sol.success or self.rti))
+
+    def _feedback(self, x, x_ref, u_ref, t, prepared) -> StepResult:
+        """rti_split's step: the QP prepared for these parameters (else prepared now, from the warm start or
+        the cold guess), solved for the state x. Prepared for another time (a late state) it is still one SQP
+        step from the point it was prepared at, the initial-state row set to x: only the references and
+        weights must be the ones of this step."""
+        started, split, T = time.perf_counter(), self.solver.split, self.N * self.dt
+        t = self.previous_t + self.dt if t is None else t
+        p = self._parameters(x, x_ref, u_ref)
+        nx = self.model.nx
+        ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
+        try:
+            if ready:
+                q = prepared[2]
+            elif self.previous is None or not 0 <= t - self.previous_t < T:
+                guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]],
+                                                                T)
+                q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
+            else:
+                warm = self._warm(prepared, t)
+                q = split.prepare(warm.w, warm.lam_g, p)
+            u, dU = split.feedback(q, x)
+        except (RuntimeError, np.linalg.LinAlgError, FloatingPointError) as e:  # the warm start stays
+            return StepResult(np.full(self.model.nu, np.nan), False, f'RTI feedback failed: {e}', 1,
+                              time.perf_counter() - started, np.nan, None, converged=False)
+        self.pending = (q, np.array(x, float), dU, t)
+        status = 'RTI feedback' + ('' if ready else ' (prepared on the state\'s path)') + \
+            (f', Hessian regularized by {q.regularized:.1e}' if q.regularized else '')
+        return StepResult(u, bool(np.all(np.isfinite(u))), status, 1, time.perf_counter() - started, np.nan, None)
+
+    def finish(self):
+        """rti_split: the whole step of the last feedback (RealTimeIteration.expand) as the Trajectory of its
+        horizon, which warm-starts the next step; None if it is not finite. Other backends: the last solution."""
+        if self.pending is None:
+            return self.previous
+        (q, x0, dU, t), self.pending = self.pending, None
+        tr = self.solver.transcription
+        w, lam_x, lam_g, p, f, g = self.solver.split.expand(q, x0, dU)
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lam_g))):
+            return None
+        v = tr.read(w, p)
+        violation = float(max(np.max(tr.lbg - g, initial=0.0), np.max(g - tr.ubg, initial=0.0)))
+        self.previous = Trajectory(t=np.linspace(0.0, v['T'], tr.N + 1), x=v['X'], u=v['U'], cost=f,
+                                   status='RTI', iterations=1, transcription=tr, w=w, lam_x=lam_x, lam_g=lam_g,
+                                   raw={k: val for k, val in v.items() if k not in ('T', 'X', 'U')},
+                                   violation=violation)
+        self.previous_t = t
+        return self.previous
 
 
 def _stop(solver: OCPSolver):

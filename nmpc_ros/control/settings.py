@@ -15,9 +15,10 @@ ITERATION_LIMITS = {'fatrop': ('fatrop.max_iter',), 'ipopt': ('ipopt.max_iter',)
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree', 'vhc')
 
 SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'ilqr', 'codegen')) + ' (rti: one '
-          'SQP step per period; ilqr: control/ilqr_mpc.py; codegen: the rti step compiled from generated C, '
-          'nmpc_ros/codegen)', one_of(*SOLVERS, 'rti', 'ilqr', 'codegen')),
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'rti_split', 'ilqr', 'codegen')) +
+          ' (rti: one SQP step per period; rti_split: that step prepared before the state comes, control/rti.py; '
+          'ilqr: control/ilqr_mpc.py; codegen: the rti step compiled from generated C, nmpc_ros/codegen)',
+          one_of(*SOLVERS, 'rti', 'rti_split', 'ilqr', 'codegen')),
     Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
     Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
     Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),

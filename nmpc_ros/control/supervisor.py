@@ -48,6 +48,7 @@ class Window:
     iterations: list = field(default_factory=list)
     costs: list = field(default_factory=list)
     step_times: list = field(default_factory=list)
+    paths: list = field(default_factory=list)   # [s] a state's arrival in the node to its command's publish
     misses: int = 0
 
     def summary(self) -> dict:
@@ -57,7 +58,9 @@ class Window:
                 'solve_time_max_ms': float(1e3 * st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
                 'cost_median': float(np.median(self.costs)) if self.costs else float('nan'),
-                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses}
+                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses,
+                'command_path_median_ms': float(1e3 * np.median(self.paths)) if self.paths else 0.0,
+                'command_path_max_ms': float(1e3 * np.max(self.paths)) if self.paths else 0.0}
 
 
 class ControlLoop:
@@ -81,6 +84,8 @@ class ControlLoop:
         self.setpoint = Setpoint(self.v['setpoint'], self.v['setpoint_control'])
         self.plan, self.plan_start, self.tvlqr = None, 0.0, None
         self.fallback = None          # (start time, Trajectory) of the last good NMPC solution
+        self.pending = None           # (t, horizon times, Trajectory or None) of a step whose after_command is due
+        self.next_t = None            # time [s] of the next step to prepare (after_command -> prepare)
         self.window = Window()
         self.started = None           # controller clock [s] of the first step (for the start-up grace)
 
@@ -156,14 +161,14 @@ class ControlLoop:
         if self.mode == 'tvlqr':
             self.tvlqr = TVLQR(self.model, plan, self.v['tvlqr_Q'], self.v['tvlqr_R'], angles=self.angles)
         self.plan, self.plan_start = plan, start
-        self.fallback = None
+        self.fallback, self.pending = None, None
         if self.nmpc:
             self.nmpc.reset()
 
     def restart(self):
         """Forget everything tied to the old time line (the state's time went back: a restarted
         simulator): the warm start, the fallback solution and, in the plan modes, the plan."""
-        self.fallback = None
+        self.fallback, self.pending = None, None
         if self.nmpc:
             self.nmpc.reset()
         if self.needs_plan:
@@ -201,17 +206,48 @@ class ControlLoop:
             return self._clamped(Command(self.plan.at(t - self.plan_start)[1][0], 'OK', 'open loop replay'))
         return self._nmpc(t, x)
 
+    def after_command(self):
+        """The NMPC step's predicted horizon (absolute t (N+1,), x (N+1, nx), u (N+1, nu)) once its command is
+        out, or None when the last step solved nothing; ``prepare`` then readies the next step. (A step that
+        comes without these having been called does them first.)"""
+        if self.pending is None:
+            return None
+        (t, times, traj), self.pending = self.pending, None
+        self.next_t = t + self.period
+        if traj is None:  # rti_split: the step's horizon comes from its feedback's QP solution
+            traj = self.nmpc.finish()
+            if traj is None:
+                return None
+            self.window.costs.append(traj.cost)
+            self.fallback = (t, traj)
+        return times, traj.x, traj.u
+
+    def prepare(self):
+        """The next NMPC step's preparation (NMPC.prepare), for a state one period after the last one."""
+        if self.next_t is not None:
+            t, self.next_t = self.next_t, None
+            self.nmpc.prepare(t, *self._reference(self.nmpc.horizon_times(t)))
+
+    def _reference(self, times):
+        """(x_ref, u_ref) of the NMPC at the absolute times (N+1,) of a horizon."""
+        if self.mode == 'track':
+            return self.plan.at(times - self.plan_start)
+        return self.setpoint.at(times)
+
     def _nmpc(self, t, x) -> Command:
+        self.after_command()
+        self.prepare()
         times = self.nmpc.horizon_times(t)
-        ref = self.plan if self.mode == 'track' else self.setpoint
-        x_ref, u_ref = ref.at(times - (self.plan_start if self.mode == 'track' else 0.0))
+        x_ref, u_ref = self._reference(times)
         r = self.nmpc.step(self.track_angles(x, x_ref[0]), x_ref, u_ref, t)
         self.window.solve_times.append(r.solve_time)
         self.window.iterations.append(r.iterations)
         if r.success:
-            self.window.costs.append(r.cost)
-            self.fallback = (t, r.trajectory)
-            pred = (times, r.trajectory.x, r.trajectory.u)
+            self.pending, pred = (t, times, r.trajectory), None
+            if r.trajectory is not None:
+                self.window.costs.append(r.cost)
+                self.fallback = (t, r.trajectory)
+                pred = (times, r.trajectory.x, r.trajectory.u)
             return self._clamped(Command(r.u, 'OK' if r.converged else 'WARN', f'solved ({r.status})',
                                          r.solve_time, r.iterations, pred))
         if self.fallback is not None:
@@ -240,6 +276,10 @@ class ControlLoop:
 
     def deadline_missed(self):
         self.window.misses += 1
+
+    def command_path(self, seconds: float):
+        """Record the time [s] from a state's arrival to its command's publish (the caller's measure)."""
+        self.window.paths.append(seconds)
 
     def report(self) -> dict:
         """Figures of the steps since the last report (then forgotten), and the followed plan's start [s]."""

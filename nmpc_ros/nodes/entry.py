@@ -19,6 +19,9 @@ def sim_node():
 
 
 def nmpc_node():
+    # numpy's OpenBLAS threads (set before numpy loads): the controller's matrices are small, and on a busy
+    # machine its spinning threads made the 164x164 triangular solves of rti_split's preparation ~40x slower
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     return _start('nmpc_ros.nodes.nmpc_node')
 
 

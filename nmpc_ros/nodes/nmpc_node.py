@@ -3,9 +3,12 @@
 Subscribes joint_states (any joint order; odom for a diff-drive base, see robot_io), runs the control
 loop (nmpc_ros.control.supervisor) and publishes effort_controller/commands (cmd_vel for a diff-drive
 base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (global, its status names
-carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1. A control step runs when a state arrives at least one
-period (1/``rate``, in its stamps' time) after the state of the previous step, so that commands follow
-fresh states; a timer at ``rate`` on the node's clock (sim time with use_sim_time) steps the loop when no
+carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1.
+A control step runs when a state arrives at least one period (1/``rate``, in its stamps' time) after the
+state of the previous step, so that commands follow fresh states. States are taken and stepped on a thread
+of their own (nodes/dedicated.py), not by the executor; on a state the command is published first, then the
+predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
+most 50 Hz) on the node's clock (sim time with use_sim_time) steps the loop when no
 state comes (the safe command, ERROR). A steady-clock watchdog on a thread of its own (not the executor's)
 keeps commanding the safe value if even the timer stops (/clock stopped with the simulator) or a step
 never returns (a stuck solve). A second publisher on the command topic (another controller) is reported
@@ -19,11 +22,14 @@ asked the planner for itself (at start-up, and again on ~/replan), a plan handed
 setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
 clients ask the planner for are answers to them, never commands to this controller.
 """
+import gc
 import os
+import sys
 import threading
 import time
 
 import numpy as np
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -40,6 +46,7 @@ from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
 from . import robot_io
 from .configured_node import DEPTH_1, ConfiguredNode
+from .dedicated import DedicatedSubscription
 from .markers import Markers
 from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
 from .runner import main_for
@@ -47,6 +54,10 @@ from .runner import main_for
 RCLError = rclpy_implementation.RCLError
 STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding step blocks for ever
 STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
+TIMER_MIN_PERIOD_S = 0.02  # [s] the timer (steps without a state, plan requests) runs at the rate, at most 50 Hz
+STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state thread to end
+REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
+GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
 
 class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
@@ -123,12 +134,12 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
         self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
+        self.cmd_msg = self.io.command(self.loop.safe, self.get_clock().now().to_msg())  # filled by each step
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.markers = Markers(config.resolve(p['mjcf']))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.state_topic = self.create_subscription(self.io.state_type, self.io.state_topic, self.on_state,
-                                                    DEPTH_1).topic_name
+        self.lock = threading.RLock()   # the loop, stepped by the state thread and by executor callbacks
         if self.loop.needs_plan:
             self.create_subscription(JointTrajectory, '~/plan', self.on_plan, 10)
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
@@ -136,15 +147,24 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.create_service(Trigger, '~/replan', self.on_replan)
         if self.loop.mode == 'setpoint':
             self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
-        self.live = {'setpoint': self.loop.set_setpoint,
-                     **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
-                     **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
-                        for key in settings.ITERATION_LIMITS.get(p['solver'], ())}}
-        self.create_timer(1.0 / p['rate'], self.on_timer)
+        live = {'setpoint': self.loop.set_setpoint,
+                **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
+                **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
+                   for key in settings.ITERATION_LIMITS.get(p['solver'], ())}}
+        self.live = {name: self.locked(apply) for name, apply in live.items()}
+        self.create_timer(max(1.0 / p['rate'], TIMER_MIN_PERIOD_S), self.on_timer)
         self.create_timer(1.0 / p['diagnostics_rate'], self.on_report)
         self.watchdog_stop = threading.Event()
         self.watchdog = threading.Thread(target=self.watch, name='nmpc_watchdog', daemon=True)
         self.watchdog.start()
+        sys.setswitchinterval(GIL_SWITCH_S)
+        gc.collect()
+        gc.freeze()  # the ~70 000 objects of the imports and the solver out of the collector's scans (a full
+        #              collection of them took 36 ms on a busy machine: a step that met one missed its deadline)
+        with self.lock:  # last: its thread steps the loop from now on
+            self.state_sub = DedicatedSubscription(self, self.io.state_type, self.io.state_topic, self.on_state,
+                                                   DEPTH_1, 'nmpc_state')
+            self.state_topic = self.state_sub.topic_name
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
 
@@ -152,7 +172,20 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def locked(self, apply):
+        """``apply(value)`` under the loop's lock."""
+        def call(value):
+            with self.lock:
+                return apply(value)
+        return call
+
     def on_state(self, msg):
+        """A state (on the state thread, DedicatedSubscription): a control step when it is a period on."""
+        with self.lock:
+            self._on_state(msg)
+
+    def _on_state(self, msg):
+        arrived = time.perf_counter()
         try:
             stamp, x = self.io.state(msg)
         except ValueError as e:
@@ -168,7 +201,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.last_step_stamp = self.last_step_clock = -float('inf')
         self.state = (stamp, x, self.now())
         if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
-            self.control_step()
+            self.control_step(arrived)
 
     def on_plan(self, msg: JointTrajectory):
         """A plan handed to this controller on ~/plan: followed from now if it starts near the state."""
@@ -192,10 +225,11 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def accept(self, plan):
         """Follow ``plan`` from the next state on (building its gains may take a while: the plan's time
         starts when it is first used), or from the first command when still holding."""
-        if self.holding():
-            self.pending_plan = plan
-        else:
-            self.follow(plan, None)
+        with self.lock:
+            if self.holding():
+                self.pending_plan = plan
+            else:
+                self.follow(plan, None)
 
     def set_iteration_limit(self, key: str, value):
         started = time.monotonic()
@@ -285,16 +319,22 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     # -- the loop -------------------------------------------------------------------------------------
     def on_timer(self):
-        if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None:
-            self.request_plan()
-        if self.now() - self.last_step_clock > 1.5 * self.loop.period:  # no state has triggered a step
-            self.control_step()
+        if not self.lock.acquire(blocking=False):
+            return  # a step is running on the state thread
+        try:
+            if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None:
+                self.request_plan()
+            if self.now() - self.last_step_clock > 1.5 * self.loop.period:  # no state has triggered a step
+                self.control_step()
+        finally:
+            self.lock.release()
 
     def holding(self) -> bool:
         return not self.active or self.cmd_pub.get_subscription_count() < self.p['min_subscribers']
 
-    def control_step(self):
-        """One period of the loop on the latest state; publishes the command (and the horizon)."""
+    def control_step(self, arrived: float = None):
+        """One period of the loop on the latest state; publishes the command (and the horizon). arrived: when
+        that state came (perf_counter [s]) if it triggered the step."""
         started, self.step_started = time.perf_counter(), time.monotonic()
         now = self.now()
         stamp, x, received = self.state if self.state else (now, None, now)
@@ -322,13 +362,15 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             if cmd.level == 'WAIT' and any(q.startswith(('rejected', 'planner refused', 'planner lost'))
                                            for q in reasons):
                 cmd.level = 'ERROR'  # bad input or a refusal is a fault, start-up or not
-        self.cmd_pub.publish(self.io.command(cmd.u, self.get_clock().now().to_msg()))
-        if cmd.prediction is not None and self.pred_pub.get_subscription_count() > 0:
-            t, x, u = cmd.prediction
-            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
-        if cmd.prediction is not None and self.marker_pub.get_subscription_count() > 0:
-            plan_x = self.loop.plan.x if self.loop.plan is not None else None
-            self.marker_pub.publish(self.markers.msg(time_msg(stamp), cmd.prediction[1], plan_x))
+        stamp_msg = self.get_clock().now().to_msg() if self.io.stamped else None
+        self.cmd_pub.publish(self.io.command(cmd.u, stamp_msg, self.cmd_msg))
+        if arrived is not None and not holding:
+            self.loop.command_path(time.perf_counter() - arrived)
+        # the command is out: the rest of the step (the horizon, the next step's preparation, reports)
+        prediction = self.loop.after_command()
+        if prediction is not None and not holding:
+            self.publish_prediction(stamp, prediction)
+        self.loop.prepare()
         if time.perf_counter() - started > self.loop.period and not holding:
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
@@ -343,6 +385,15 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             else:
                 self.get_logger().error(cmd.message)
         self.last_level, self.last_message = cmd.level, cmd.message
+
+    def publish_prediction(self, stamp: float, prediction):
+        """The horizon (absolute t (N+1,), x, u) of the step on the state stamped ``stamp`` [s], and its markers."""
+        t, x, u = prediction
+        if self.pred_pub.get_subscription_count() > 0:
+            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
+        if self.marker_pub.get_subscription_count() > 0:
+            plan_x = self.loop.plan.x if self.loop.plan is not None else None
+            self.marker_pub.publish(self.markers.msg(time_msg(stamp), x, plan_x))
 
     def watch(self):
         """The steady-clock watchdog (its own thread): every state_timeout s without a control step, or
@@ -363,16 +414,29 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 self.get_logger().error(why, throttle_duration_sec=1.0)
 
     def close(self):
-        """Stop the watchdog thread and the solver process (runner calls this before the node is destroyed)."""
+        """Stop the state and watchdog threads and the solver process (runner calls this before the node is
+        destroyed)."""
         if self.loop is not None:
+            stuck = not self.state_sub.close(STATE_THREAD_STOP_S)
             self.watchdog_stop.set()
             self.watchdog.join(2.0)
             self.loop.close()
+            if stuck:  # as runner.run does for a callback of the executor's that does not return
+                print(f'[nmpc_ros] a control step has not returned {STATE_THREAD_STOP_S:g} s after the stop: '
+                      'stopping the node without it, exit code 1', file=sys.stderr, flush=True)
+                rclpy.try_shutdown()
+                os._exit(1)
 
     def on_report(self):
         if self.last_level is None:
             return
-        self._publish_diag(self.last_level, self.last_message, self.loop.report())
+        if not self.lock.acquire(timeout=REPORT_WAIT_S):
+            return  # a step that does not return (the watchdog reports it)
+        try:
+            values = self.loop.report()
+        finally:
+            self.lock.release()
+        self._publish_diag(self.last_level, self.last_message, values)
         others = self.count_publishers(self.command_topic) - 1
         if others > 0:  # two controllers on one robot
             why = (f'{others} other publisher(s) on {self.command_topic}: another controller is commanding '

@@ -20,6 +20,7 @@ from .messages import seconds
 class JointIO:
     state_type, state_topic = JointState, 'joint_states'
     command_type, command_topic = Float64MultiArray, 'effort_controller/commands'
+    stamped = False   # the command carries no stamp
 
     def __init__(self, model):
         self.model = model
@@ -28,8 +29,14 @@ class JointIO:
         """(stamp [s], x (nx,)); raises ValueError naming what is wrong."""
         return seconds(msg.header.stamp), self.model.state_from_joints(msg.name, msg.position, msg.velocity)
 
-    def command(self, u, stamp) -> Float64MultiArray:
-        return Float64MultiArray(data=[float(v) for v in u])
+    def command(self, u, stamp=None, out: Float64MultiArray = None) -> Float64MultiArray:
+        """The command message for u (nu,) (no stamp); ``out``: a message made by this call before, filled in
+        place (no allocation on the control step)."""
+        if out is None:
+            return Float64MultiArray(data=[float(v) for v in u])
+        for i, v in enumerate(u):
+            out.data[i] = v
+        return out
 
     def command_values(self, msg) -> list:
         return list(msg.data)
@@ -38,6 +45,7 @@ class JointIO:
 class MobileIO:
     state_type, state_topic = Odometry, 'odom'
     command_type, command_topic = TwistStamped, 'cmd_vel'
+    stamped = True
     BASE_FRAME = 'base_link'
 
     def __init__(self, model):
@@ -52,8 +60,9 @@ class MobileIO:
             raise ValueError(f'non-finite pose: position {[p.x, p.y, p.z]}, orientation {[q.w, q.x, q.y, q.z]}')
         return seconds(msg.header.stamp), np.array(x)
 
-    def command(self, u, stamp) -> TwistStamped:
-        msg = TwistStamped()
+    def command(self, u, stamp, out: TwistStamped = None) -> TwistStamped:
+        """The command message for u = [v, omega] stamped ``stamp``; ``out``: one to fill in place."""
+        msg = TwistStamped() if out is None else out
         msg.header.stamp, msg.header.frame_id = stamp, self.BASE_FRAME
         msg.twist.linear.x, msg.twist.angular.z = float(u[0]), float(u[1])
         return msg

@@ -1,0 +1,67 @@
+"""A subscription served by a thread of its own instead of the node's executor.
+
+rclpy's executor rebuilds its wait set from every entity of the node on each spin (a lifecycle node has
+about twenty: lifecycle and parameter services, timers, subscriptions) and dispatches in Python, all on the
+path from a message to its callback. Here the subscription is in a callback group the executor never
+takes from, and a thread waits on a wait set holding only it (and a guard condition that stops the thread),
+takes each message and calls the callback. The callback runs on that thread: what it shares with the
+executor's callbacks needs a lock.
+"""
+import threading
+import traceback
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+
+class _NotByTheExecutor(CallbackGroup):
+    """A callback group whose entities no executor waits for or runs."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+class DedicatedSubscription:
+    """``node.create_subscription(msg_type, topic, callback, qos)`` served by the thread ``name``; an
+    exception in the callback is logged as an ERROR and the thread goes on. ``close`` stops the thread."""
+
+    def __init__(self, node, msg_type, topic: str, callback, qos, name: str):
+        self.node, self.callback = node, callback
+        self.sub = node.create_subscription(msg_type, topic, lambda _: None, qos, callback_group=_NotByTheExecutor())
+        self.topic_name = self.sub.topic_name
+        self.wake = GuardCondition(None, None, context=node.context)
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._serve, name=name, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.node.context.handle)
+        while not self.stopping.is_set():
+            with self.sub.handle, self.wake.handle:
+                wait_set.clear_entities()
+                wait_set.add_subscription(self.sub.handle)
+                wait_set.add_guard_condition(self.wake.handle)
+                wait_set.wait(-1)
+                if self.stopping.is_set() or self.sub.handle.pointer not in wait_set.get_ready_entities('subscription'):
+                    continue
+                taken = self.sub.handle.take_message(self.sub.msg_type, self.sub.raw)
+            if taken is None:
+                continue
+            try:
+                self.callback(taken[0])
+            except Exception:  # the node keeps running (runner.run does the same for the executor's callbacks)
+                self.node.get_logger().error(f'{self.thread.name} failed; it keeps running:\n{traceback.format_exc()}')
+
+    def close(self, timeout: float) -> bool:
+        """Stop the thread (before the node is destroyed); False if it is still in a callback after ``timeout`` s."""
+        self.stopping.set()
+        self.wake.trigger()
+        self.thread.join(timeout)
+        return not self.thread.is_alive()

@@ -1,0 +1,119 @@
+"""The real-time iteration split into preparation and feedback (nmpc_ros/control/rti.py): its box QP against
+OSQP, its step against the sqpmethod RTI step from the same warm start, the prepared step against the one
+prepared on the state's path, and the problems it refuses. (Its closed-loop swing-up: test_control.py.)"""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from nmpc_ros import problems
+from nmpc_ros.control import settings
+from nmpc_ros.control.nmpc import NMPC, RTI_OPTIONS
+from nmpc_ros.control.rti import box_qp
+from nmpc_ros.solvers import OCPSolver, merge
+
+
+def controller(**overrides) -> NMPC:
+    p = settings.configured('cartpole', solver='rti_split', **overrides)
+    return NMPC(problems.model_of(p), p, p['horizon_steps'], p['dt'], p['method'])
+
+
+def balance(ctrl: NMPC, steps: int):
+    """``steps`` steps of 0.05 s from a tilt of 0.3 rad, each next state the one the last step predicted;
+    (the next state, x_ref, u_ref)."""
+    x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
+    x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (ctrl.N + 1, 1)), np.zeros((ctrl.N + 1, 1))
+    for k in range(steps):
+        assert ctrl.step(x, x_ref, u_ref, 0.05 * k).success
+        x = ctrl.finish().x[1]
+    return x, x_ref, u_ref
+
+
+def test_the_box_qp_finds_the_solution_osqp_finds():
+    rng = np.random.default_rng(1)
+    n = 25
+    qp = ca.conic('osqp', 'osqp', {'h': ca.Sparsity.dense(n, n), 'a': ca.Sparsity(0, n)},
+                  {'osqp': {'verbose': False, 'eps_abs': 1e-11, 'eps_rel': 1e-11, 'max_iter': 100000}})
+    actives = 0
+    for _ in range(30):
+        A = rng.normal(size=(n, n))
+        H, c = A @ A.T + 0.1 * np.eye(n), 5 * rng.normal(size=n)
+        lo, hi = -np.ones(n), np.ones(n)
+        lo[0], hi[1] = -np.inf, np.inf
+        x, status, _ = box_qp(H, c, lo, hi)
+        expected = np.array(qp(h=H, g=c, lbx=lo, ubx=hi)['x']).ravel()
+        assert x == pytest.approx(expected, abs=1e-7)
+        again, _, iterations = box_qp(H, c, lo, hi, status)  # warm: the right active set at once
+        assert iterations == 1 and again == pytest.approx(x, abs=1e-12)
+        actives += int(np.sum(status != 0))
+    assert actives > 100  # the bounds were active: not just unconstrained Newton steps
+
+
+def test_the_feedback_is_the_sqpmethod_rti_step_from_the_same_warm_start():
+    """The prepared QP solved for a state that differs from the one assumed in preparation gives the step
+    sqpmethod (one SQP iteration, qrqp, a full step: no line search) takes from the same primal-dual start for
+    that state."""
+    ctrl = controller()
+    x, x_ref, u_ref = balance(ctrl, 4)
+    t = 4 * 0.05
+    ctrl.prepare(t, x_ref, u_ref)
+    _, warm, q = ctrl.prepared
+    x_new = x + np.array([0.01, -0.02, 0.05, -0.1])  # a disturbance
+    r = ctrl.step(x_new, x_ref, u_ref, t)
+    assert r.success and r.status == 'RTI feedback' and q.regularized == 0
+    assert np.all(np.abs(x_new - q.x0) > 1e-3)  # the state the QP was prepared for is not the one measured
+    mine = ctrl.finish()
+    tr = ctrl.solver.transcription
+    full_step = merge(RTI_OPTIONS, {'max_iter_ls': 0, 'qpsol_options': {'max_iter': 1000}})  # no line search
+    sqp = OCPSolver(tr, 'sqpmethod', full_step).solver
+    # lam_g as the Hessian's multipliers; the bound multipliers only seed qrqp's active set (from the shifted
+    # ones qrqp stopped at a point that is not this QP's solution), so none
+    ref = sqp(x0=warm.w, lam_g0=warm.lam_g, p=tr.parameters(x_new, ctrl.N * ctrl.dt,
+              np.hstack([x_ref, u_ref])), lbx=tr.lbw, ubx=tr.ubw, lbg=tr.lbg, ubg=tr.ubg)
+    assert sqp.stats()['iter_count'] == 1
+    w, lam_g = ref['x'].full().ravel(), ref['lam_g'].full().ravel()
+    assert r.u == pytest.approx(w[tr._layout['u'][1][0]], abs=2e-5)  # 1e-6 of the ±20 N range
+    assert mine.w == pytest.approx(w, abs=1e-4 * max(1.0, np.abs(w).max()))
+    assert mine.lam_g == pytest.approx(lam_g, abs=1e-4 * np.abs(lam_g).max())
+    assert mine.cost == pytest.approx(float(ref['f']), rel=1e-6)
+
+
+def test_a_step_prepared_beforehand_equals_one_prepared_on_the_states_path():
+    ahead, late = controller(), controller()
+    for ctrl in (ahead, late):
+        x, x_ref, u_ref = balance(ctrl, 3)
+    ahead.prepare(0.15, x_ref, u_ref)
+    a, b = ahead.step(x, x_ref, u_ref, 0.15), late.step(x, x_ref, u_ref, 0.15)
+    assert a.status == 'RTI feedback' and b.status == "RTI feedback (prepared on the state's path)"
+    assert a.u == pytest.approx(b.u, abs=1e-12)
+    assert ahead.finish().w == pytest.approx(late.finish().w, abs=1e-12)
+    ahead.prepare(0.2, x_ref, u_ref)
+    assert ahead.step(x, x_ref, u_ref, 0.21).status == 'RTI feedback'  # a late state: the prepared QP still
+    ahead.finish()
+    ahead.prepare(0.26, x_ref, u_ref)
+    other = x_ref.copy()
+    other[:, 0] = 0.5   # another reference than prepared for: prepared again, on the state's path
+    assert ahead.step(x, other, u_ref, 0.26).status.endswith("(prepared on the state's path)")
+
+
+def test_problems_it_cannot_condense_are_refused():
+    with pytest.raises(ValueError, match='initial state'):
+        controller(method='single_shooting')
+    with pytest.raises(ValueError, match='hard state bounds'):
+        controller(state_bound_penalty=0.0)
+
+
+def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command():
+    ctrl = controller(horizon_steps=80)  # 4 s of an unstable pole: sensitivities beyond double precision
+    x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
+    x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
+    failed = []
+    for k in range(12):
+        r = ctrl.step(x, x_ref, u_ref, 0.05 * k)
+        assert r.success == bool(np.all(np.isfinite(r.u)))
+        if r.success:
+            x = ctrl.finish().x[1]
+        else:
+            failed.append(r.status)
+    assert failed and all('condensing overflowed' in s or 'box QP' in s for s in failed), failed
