@@ -4,8 +4,9 @@ rclpy's executor rebuilds its wait set from every entity of the node on each spi
 about twenty: lifecycle and parameter services, timers, subscriptions) and dispatches in Python, all on the
 path from a message to its callback. Here the subscription is in a callback group the executor never
 takes from, and a thread waits on a wait set holding only it (and a guard condition that stops the thread),
-takes each message and calls the callback. The callback runs on that thread: what it shares with the
-executor's callbacks needs a lock.
+takes each message and calls the callback. The callback runs on that thread, under the lock it shares with
+the executor's callbacks: the message is taken once that lock is held, so a callback that waited for it (an
+executor callback ran meanwhile) gets the newest message, not one that aged while it waited.
 """
 import threading
 import traceback
@@ -29,11 +30,13 @@ class _NotByTheExecutor(CallbackGroup):
 
 
 class DedicatedSubscription:
-    """``node.create_subscription(msg_type, topic, callback, qos)`` served by the thread ``name``; an
-    exception in the callback is logged as an ERROR and the thread goes on. ``close`` stops the thread."""
+    """``node.create_subscription(msg_type, topic, callback, qos)`` served by the thread ``name``, the
+    message taken and the callback run under ``lock`` (None: a lock of its own); an exception in the callback
+    is logged as an ERROR and the thread goes on. ``close`` stops the thread."""
 
-    def __init__(self, node, msg_type, topic: str, callback, qos, name: str):
+    def __init__(self, node, msg_type, topic: str, callback, qos, name: str, lock=None):
         self.node, self.callback = node, callback
+        self.lock = threading.Lock() if lock is None else lock
         self.sub = node.create_subscription(msg_type, topic, lambda _: None, qos, callback_group=_NotByTheExecutor())
         self.topic_name = self.sub.topic_name
         self.wake = GuardCondition(None, None, context=node.context)
@@ -49,15 +52,19 @@ class DedicatedSubscription:
                 wait_set.add_subscription(self.sub.handle)
                 wait_set.add_guard_condition(self.wake.handle)
                 wait_set.wait(-1)
-                if self.stopping.is_set() or self.sub.handle.pointer not in wait_set.get_ready_entities('subscription'):
-                    continue
-                taken = self.sub.handle.take_message(self.sub.msg_type, self.sub.raw)
-            if taken is None:
+                ready = self.sub.handle.pointer in wait_set.get_ready_entities('subscription')
+            if self.stopping.is_set() or not ready:
                 continue
-            try:
-                self.callback(taken[0])
-            except Exception:  # the node keeps running (runner.run does the same for the executor's callbacks)
-                self.node.get_logger().error(f'{self.thread.name} failed; it keeps running:\n{traceback.format_exc()}')
+            with self.lock:  # before the take: taken after a wait, a message would be that wait old
+                with self.sub.handle:
+                    taken = self.sub.handle.take_message(self.sub.msg_type, self.sub.raw)
+                if taken is None:
+                    continue
+                try:
+                    self.callback(taken[0])
+                except Exception:  # the node keeps running (runner.run does the same for the executor's callbacks)
+                    self.node.get_logger().error(f'{self.thread.name} failed; it keeps running:\n'
+                                                 f'{traceback.format_exc()}')
 
     def close(self, timeout: float) -> bool:
         """Stop the thread (before the node is destroyed); False if it is still in a callback after ``timeout`` s."""

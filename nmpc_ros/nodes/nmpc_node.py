@@ -6,7 +6,8 @@ base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (glo
 carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1.
 A control step runs when a state arrives at least one period (1/``rate``, in its stamps' time) after the
 state of the previous step, so that commands follow fresh states. States are taken and stepped on a thread
-of their own (nodes/dedicated.py), not by the executor; on a state the command is published first, then the
+of their own (nodes/dedicated.py), not by the executor, under the loop's lock (taken once it is held: never a
+state that aged while an executor callback held it); on a state the command is published first, then the
 predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
 most 50 Hz) on the node's clock (sim time with use_sim_time) steps the loop when no
 state comes (the safe command, ERROR). A steady-clock watchdog on a thread of its own (not the executor's)
@@ -163,7 +164,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         #              collection of them took 36 ms on a busy machine: a step that met one missed its deadline)
         with self.lock:  # last: its thread steps the loop from now on
             self.state_sub = DedicatedSubscription(self, self.io.state_type, self.io.state_topic, self.on_state,
-                                                   DEPTH_1, 'nmpc_state')
+                                                   DEPTH_1, 'nmpc_state', self.lock)
             self.state_topic = self.state_sub.topic_name
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
@@ -180,11 +181,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         return call
 
     def on_state(self, msg):
-        """A state (on the state thread, DedicatedSubscription): a control step when it is a period on."""
-        with self.lock:
-            self._on_state(msg)
-
-    def _on_state(self, msg):
+        """A state (on the state thread, under the lock, DedicatedSubscription): a control step when it is a
+        period on."""
         arrived = time.perf_counter()
         try:
             stamp, x = self.io.state(msg)
