@@ -7,7 +7,12 @@ import os
 import time
 
 import numpy as np
+from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.action import PlanTrajectory as PlanAction
+from nmpc_interfaces.srv import PlanTrajectory
+from nmpc_ros.nodes.planner_node import MAX_WAITING
+from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -91,6 +96,41 @@ def test_planner_killed_during_a_solve(ros, spawn):
     nmpc.wait_for_output('planner lost: /planner_node/plan_trajectory went away during the solve', timeout=1.0)
     assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
     assert nmpc.proc.poll() is None
+
+
+def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ros, spawn):
+    """A solving goal (slowed by the test hook) and MAX_WAITING goals waiting behind it: one more request
+    is refused at once ("planner busy"), a parameter read and a cancel are still answered, and the waiting
+    goals are served in turn (each, cancelled, stops after its first iteration)."""
+    planner = spawn(node_argv('planner_node', CARTPOLE_YAML),
+                    env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='0.5'))
+    planner.wait_for_output('planning for cartpole', timeout=30.0)
+    name = '/planner_node/plan_trajectory'
+    client = ActionClient(ros.node, PlanAction, name)
+    try:
+        assert ros.spin_until(client.server_is_ready, 30.0), planner.output
+        feedback = [[] for _ in range(MAX_WAITING + 1)]
+        sent = [client.send_goal_async(PlanAction.Goal(horizon=2.0, knots=20),
+                                       feedback_callback=lambda m, f=f: f.append(m.feedback)) for f in feedback]
+        assert ros.spin_until(lambda: all(s.done() for s in sent) and any(feedback), 30.0), planner.output
+        handles = [s.result() for s in sent]
+        assert all(h.accepted for h in handles)
+        ros.spin_for(0.5)   # the waiting goals' executions have begun (each holds an executor thread)
+        started = time.monotonic()
+        refused = ros.call(PlanTrajectory, name, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=10.0)
+        assert not refused.success and refused.message.startswith('planner busy'), refused
+        assert ros.parameters('planner_node', ['knots'], timeout=5.0) == {'knots': 50}
+        assert time.monotonic() - started < 5.0
+        results = [h.get_result_async() for h in handles]
+        for h in handles:
+            h.cancel_goal_async()
+        assert ros.spin_until(lambda: all(r.done() for r in results), 30.0), planner.output
+    finally:
+        client.destroy()
+    assert [r.result().status for r in results] == [GoalStatus.STATUS_CANCELED] * len(results)
+    counts = sorted(len(f) for f in feedback)   # the waiting ones served in turn, each stopped at once
+    assert counts[:-1] == [1] * MAX_WAITING and counts[-1] >= 1, counts
+    assert planner.proc.poll() is None
 
 
 def test_simulator_killed_and_restarted(ros, spawn):

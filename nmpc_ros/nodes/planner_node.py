@@ -5,17 +5,21 @@ PlanTrajectory) takes the service's request as its goal, sends one feedback per 
 sqpmethod), stops the solve when the goal is cancelled, and returns the service's response as its
 result. A successful plan is also published on ~/trajectory (transient-local: late subscribers get the
 last plan) for display (RViz, ros2 topic echo); no controller follows that topic. Every request's
-outcome goes to /diagnostics. The node spins two threads: a solve does not block its other callbacks
-(parameters, graph queries, cancel requests), and requests are solved one at a time in arrival order: a
-request arriving during a solve waits for it to finish.
+outcome goes to /diagnostics. Requests are solved one at a time, in arrival order: a request arriving
+during a solve waits for it to finish. Each waiting request holds an executor thread, so at most
+MAX_WAITING wait and a further one is refused at once ("planner busy"); one thread beyond the solve and
+the waiting ones stays free, so a solve never blocks the node's other callbacks (parameters, graph
+queries, cancel requests).
 
 Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
 action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
 """
+import contextlib
 import os
 import threading
 import time
 import traceback
+from collections import deque
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.action import PlanTrajectory as PlanTrajectoryAction
@@ -30,6 +34,12 @@ from .messages import diagnostics, trajectory_msg
 from .runner import main_for
 
 SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
+MAX_WAITING = 4   # requests (service calls and action goals) that may wait behind the running solve
+
+
+class Busy(Exception):
+    """A request that found MAX_WAITING requests already waiting for the solver."""
+
 
 class PlannerNode(ConfiguredNode):
     def __init__(self):
@@ -39,7 +49,7 @@ class PlannerNode(ConfiguredNode):
         self.samples = p['trajectory_samples']
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.solving = threading.Lock()
+        self.turns, self.turns_lock = deque(), threading.Lock()   # an Event per request: the solving one first
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
@@ -49,8 +59,7 @@ class PlannerNode(ConfiguredNode):
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
 
     def on_plan(self, req, res):
-        with self.solving:
-            return self._plan(req, res)
+        return self._plan(req, res)
 
     def on_goal(self, goal):
         """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
@@ -60,8 +69,7 @@ class PlannerNode(ConfiguredNode):
                 iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
             return goal.is_cancel_requested
 
-        with self.solving:
-            res = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
+        res = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
         if goal.is_cancel_requested:
             res.success, res.message = False, f'cancelled after {res.iterations} iterations'
             goal.canceled()
@@ -76,10 +84,14 @@ class PlannerNode(ConfiguredNode):
         res.robot = self.p['robot']
         joints = self.planner.model.joint_names
         try:
-            plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
-                                     knots=req.knots or None, method=req.method or None,
-                                     dense_samples=req.dense_samples, free_final_time=True if req.free_final_time else None,
-                                     robot=req.robot, listener=listener)
+            with self._turn():
+                plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
+                                         knots=req.knots or None, method=req.method or None,
+                                         dense_samples=req.dense_samples,
+                                         free_final_time=True if req.free_final_time else None,
+                                         robot=req.robot, listener=listener)
+        except Busy as e:
+            return self._refuse(res, str(e))
         except planner.PlanRequestError as e:
             return self._refuse(res, f'invalid request: {e}')
         except Exception as e:  # a solver crash must not take the node down
@@ -99,6 +111,26 @@ class PlannerNode(ConfiguredNode):
                       'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
         return res
 
+    @contextlib.contextmanager
+    def _turn(self):
+        """Hold the solver for one request, after those that came before it; Busy if MAX_WAITING wait."""
+        mine = threading.Event()
+        with self.turns_lock:
+            if len(self.turns) > MAX_WAITING:
+                raise Busy(f'planner busy: a solve is running and {MAX_WAITING} requests wait for it; '
+                           'ask again later')
+            self.turns.append(mine)
+            if len(self.turns) == 1:
+                mine.set()
+        mine.wait()
+        try:
+            yield
+        finally:
+            with self.turns_lock:
+                self.turns.popleft()
+                if self.turns:
+                    self.turns[0].set()
+
     def _refuse(self, res, message):
         self.get_logger().warn(message)
         res.success, res.message = False, message
@@ -115,4 +147,4 @@ class PlannerNode(ConfiguredNode):
         self.action.destroy()
 
 
-main = main_for(PlannerNode, threads=2)
+main = main_for(PlannerNode, threads=MAX_WAITING + 2)
