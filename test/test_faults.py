@@ -44,7 +44,7 @@ def errors(got, words, name='nmpc_node: control'):
 def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
     """The steady-clock watchdog runs on its own thread: the 30th commanding step blocks for ever (test
     hook), and once it has run for 1 s (STUCK_STEP_S) the safe command (0 N) comes every state_timeout
-    with ERROR on /diagnostics."""
+    with ERROR on /diagnostics, and the log shows where the step is stuck."""
     env = dict(os.environ, NMPC_ROS_TEST_STALL_AFTER_STEPS='30')
     nmpc = spawn(nmpc_argv(), env=env)
     pub = ros.publisher(JointState, STATES, timeout=30.0)
@@ -55,6 +55,10 @@ def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
     assert len(cmds) >= 5, len(cmds)   # 1/state_timeout = 5 per second, after the first second
     assert all(list(m.data) == [0.0] for _, m in cmds), [m.data for _, m in cmds]
     assert errors(diags, 'control loop stalled'), [s.message for s in statuses(diags)]
+    # the log says where the step is stuck, once: the test hook's wait inside control_step
+    where = nmpc.wait_for_output(r'the step running for [\d.]+ s is at:\n(?:.*\n)*?.*threading.Event\(\).wait\(\)',
+                                 timeout=1.0)
+    assert 'in control_step' in where.group(0) and nmpc.output.count('is at:') == 1, nmpc.output
     assert nmpc.proc.poll() is None
     nmpc.proc.kill()  # its executor is blocked for ever: Ctrl-C would only be seen after the step
 

@@ -20,8 +20,10 @@ setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R,
 clients ask the planner for are answers to them, never commands to this controller.
 """
 import os
+import sys
 import threading
 import time
+import traceback
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -113,7 +115,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
-        self.last_step_wall, self.step_started = time.monotonic(), None
+        self.last_step_wall, self.step_started, self.step_thread = time.monotonic(), None, None
+        self.stuck_reported = None    # the start time of the stuck step whose stack was logged
         self.configured_at, self.stepped = time.monotonic(), False
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
         self.last_level, self.last_message = None, ''
@@ -295,7 +298,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def control_step(self):
         """One period of the loop on the latest state; publishes the command (and the horizon)."""
-        started, self.step_started = time.perf_counter(), time.monotonic()
+        started, self.step_started, self.step_thread = time.perf_counter(), time.monotonic(), threading.get_ident()
         now = self.now()
         stamp, x, received = self.state if self.state else (now, None, now)
         holding = self.holding()
@@ -361,6 +364,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                 why = f'control loop stalled for {stalled:.1f} s (clock stopped, or a step running for longer than {STUCK_STEP_S:g} s): safe command'
                 self._publish_diag('ERROR', why, {})
                 self.get_logger().error(why, throttle_duration_sec=1.0)
+                if step_started is not None and step_started != self.stuck_reported:
+                    self.stuck_reported = step_started
+                    self.get_logger().error(f'the step running for {now - step_started:.1f} s is at:\n{self._stack()}')
+
+    def _stack(self) -> str:
+        """Where the thread running the current control step is now (for a stuck step's log)."""
+        frame = sys._current_frames().get(self.step_thread)
+        return ''.join(traceback.format_stack(frame)[-8:]) if frame is not None else '(the step has just ended)'
 
     def close(self):
         """Stop the watchdog thread and the solver process (runner calls this before the node is destroyed)."""
