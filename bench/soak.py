@@ -114,7 +114,8 @@ def main() -> int:
                               stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node(f'soak_{os.getpid()}')
-    got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0, 'last_cmd': None, 'max_gap': 0.0}
+    got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0, 'last_cmd': None, 'max_gap': 0.0,
+           'last_state': None, 'max_state_gap': 0.0}
 
     def on_command(m):
         now = time.monotonic()
@@ -125,7 +126,10 @@ def main() -> int:
     node.create_subscription(Float64MultiArray, '/effort_controller/commands', on_command, 10)
 
     def on_state(m):
-        theta = m.position[list(m.name).index('hinge')]
+        theta, now = m.position[list(m.name).index('hinge')], time.monotonic()
+        if got['last_state'] is not None:  # (with the command gap: a stall of the simulator, or of this observer)
+            got['max_state_gap'] = max(got['max_state_gap'], now - got['last_state'])
+        got['last_state'] = now
         got['states'] += 1
         got['upright'] += abs(math.remainder(theta - math.pi, 2 * math.pi)) < 0.3
 
@@ -179,9 +183,10 @@ def main() -> int:
             rss = {pids[p]: rss_mb(p) for p in pids}
             samples.append({'t_s': round(now - start, 1), 'rss_mb': rss, 'misses': got['misses'],
                             'commands': got['cmds'], 'max_gap_s': round(got['max_gap'], 3),
+                            'max_state_gap_s': round(got['max_state_gap'], 3),
                             'upright': got['upright'] / max(got['states'], 1),
                             'load': os.getloadavg()[0]})
-            got.update(misses=0, cmds=0, upright=0, states=0, max_gap=0.0)
+            got.update(misses=0, cmds=0, upright=0, states=0, max_gap=0.0, max_state_gap=0.0)
             print(json.dumps(samples[-1]), flush=True)
             next_sample += args.sample
             if any(v is None for v in rss.values()):
@@ -220,6 +225,7 @@ def main() -> int:
     figures['low_rate_windows'] = sum(s['commands'] < 0.5 * RATE_HZ * args.sample for s in samples)
     figures['max_command_gap_s'] = max(s['max_gap_s'] for s in samples)
     figures['stalled_windows'] = sum(s['max_gap_s'] > STALL_GAP_S for s in samples)
+    figures['max_state_gap_s'] = max(s['max_state_gap_s'] for s in samples)   # /joint_states, for comparison
     figures['load_average_mean'] = round(float(np.mean([s['load'] for s in samples])), 2)
     ok &= not left and not leaked_shm and code == 0 and samples[-1]['upright'] > 0.5 and not figures['stalled_windows']
     print(json.dumps(figures, indent=1))
