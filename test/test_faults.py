@@ -7,7 +7,12 @@ import os
 import time
 
 import numpy as np
+from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray
+from nmpc_interfaces.action import PlanTrajectory as PlanAction
+from nmpc_interfaces.srv import PlanTrajectory
+from nmpc_ros.nodes.planner_node import MAX_WAITING
+from rclpy.action import ActionClient
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -39,7 +44,7 @@ def errors(got, words, name='nmpc_node: control'):
 def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
     """The steady-clock watchdog runs on its own thread: the 30th commanding step blocks for ever (test
     hook), and once it has run for 1 s (STUCK_STEP_S) the safe command (0 N) comes every state_timeout
-    with ERROR on /diagnostics."""
+    with ERROR on /diagnostics, and the log shows where the step is stuck."""
     env = dict(os.environ, NMPC_ROS_TEST_STALL_AFTER_STEPS='30')
     nmpc = spawn(nmpc_argv(), env=env)
     pub = ros.publisher(JointState, STATES, timeout=30.0)
@@ -50,6 +55,10 @@ def test_a_step_that_never_returns_still_gets_the_safe_command(ros, spawn):
     assert len(cmds) >= 5, len(cmds)   # 1/state_timeout = 5 per second, after the first second
     assert all(list(m.data) == [0.0] for _, m in cmds), [m.data for _, m in cmds]
     assert errors(diags, 'control loop stalled'), [s.message for s in statuses(diags)]
+    # the log says where the step is stuck, once: the test hook's wait inside control_step
+    where = nmpc.wait_for_output(r'the step running for [\d.]+ s is at:\n(?:.*\n)*?.*threading.Event\(\).wait\(\)',
+                                 timeout=1.0)
+    assert 'in control_step' in where.group(0) and nmpc.output.count('is at:') == 1, nmpc.output
     assert nmpc.proc.poll() is None
     nmpc.proc.kill()  # its executor is blocked for ever: Ctrl-C would only be seen after the step
 
@@ -91,6 +100,41 @@ def test_planner_killed_during_a_solve(ros, spawn):
     nmpc.wait_for_output('planner lost: /planner_node/plan_trajectory went away during the solve', timeout=1.0)
     assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
     assert nmpc.proc.poll() is None
+
+
+def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ros, spawn):
+    """A solving goal (slowed by the test hook) and MAX_WAITING goals waiting behind it: one more request
+    is refused at once ("planner busy"), a parameter read and a cancel are still answered, and the waiting
+    goals are served in turn (each, cancelled, stops after its first iteration)."""
+    planner = spawn(node_argv('planner_node', CARTPOLE_YAML),
+                    env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='0.5'))
+    planner.wait_for_output('planning for cartpole', timeout=30.0)
+    name = '/planner_node/plan_trajectory'
+    client = ActionClient(ros.node, PlanAction, name)
+    try:
+        assert ros.spin_until(client.server_is_ready, 30.0), planner.output
+        feedback = [[] for _ in range(MAX_WAITING + 1)]
+        sent = [client.send_goal_async(PlanAction.Goal(horizon=2.0, knots=20),
+                                       feedback_callback=lambda m, f=f: f.append(m.feedback)) for f in feedback]
+        assert ros.spin_until(lambda: all(s.done() for s in sent) and any(feedback), 30.0), planner.output
+        handles = [s.result() for s in sent]
+        assert all(h.accepted for h in handles)
+        ros.spin_for(0.5)   # the waiting goals' executions have begun (each holds an executor thread)
+        started = time.monotonic()
+        refused = ros.call(PlanTrajectory, name, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=10.0)
+        assert not refused.success and refused.message.startswith('planner busy'), refused
+        assert ros.parameters('planner_node', ['knots'], timeout=5.0) == {'knots': 50}
+        assert time.monotonic() - started < 5.0
+        results = [h.get_result_async() for h in handles]
+        for h in handles:
+            h.cancel_goal_async()
+        assert ros.spin_until(lambda: all(r.done() for r in results), 30.0), planner.output
+    finally:
+        client.destroy()
+    assert [r.result().status for r in results] == [GoalStatus.STATUS_CANCELED] * len(results)
+    counts = sorted(len(f) for f in feedback)   # the waiting ones served in turn, each stopped at once
+    assert counts[:-1] == [1] * MAX_WAITING and counts[-1] >= 1, counts
+    assert planner.proc.poll() is None
 
 
 def test_simulator_killed_and_restarted(ros, spawn):
