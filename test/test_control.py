@@ -53,7 +53,7 @@ def plan():
     return tr.dense(201)
 
 
-@pytest.mark.parametrize('solver', ['fatrop', 'ipopt', 'rti', 'rti_split'])
+@pytest.mark.parametrize('solver', ['fatrop', 'ipopt', 'rti', 'rti_split', 'ilqr'])
 def test_nmpc_swings_up_and_balances(solver):
     p = nmpc_params(solver=solver)
     loop = ControlLoop(problems.model_of(p), p)

@@ -46,6 +46,14 @@ class ILQRMPC:
         """Forget the warm start (e.g. after a jump in the state or the reference)."""
         self.previous = None
 
+    def prepare(self, t: float, x_ref, u_ref):
+        """Nothing to do before the state arrives: each step's iterations need it (ControlLoop calls this
+        for every NMPC; see NMPC.prepare)."""
+
+    def finish(self):
+        """The last solution (its step has no deferred part; see NMPC.finish)."""
+        return self.previous
+
     def horizon_times(self, t0: float) -> np.ndarray:
         """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
         return t0 + self.dt * np.arange(self.N + 1)
