@@ -88,9 +88,11 @@ def test_push_is_rejected(robot, push, seconds):
     assert s['settle_time_s'] is not None and s['held_s'] >= 1.5, s
 
 
-def test_lander_pushed_during_descent_still_lands():
-    t, x, u, goal, loop = run('lander', 7.0, push=(1.5, 'body', [1.0, 0, 0]))   # 1 N sideways for 0.1 s
+@pytest.mark.parametrize('mass', [None, {'body': 0.9}])   # the 10 % heavier one pushed does not (README)
+def test_lander_pushed_during_descent_still_lands(mass, record_property):
+    t, x, u, goal, loop = run('lander', 7.0, mass=mass, push=(1.5, 'body', [1.0, 0, 0]))   # 1 N sideways, 0.1 s
     td = landed(t, x, u, goal, loop)
+    record_property('figure', f'lander tvlqr, mass x{mass}, pushed 1 N at 1.5 s: touchdown {td}')
     assert td and td['landed'], td
 
 

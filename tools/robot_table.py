@@ -35,7 +35,8 @@ ROBOTS = {
     'quadrotor': ('the planner\'s flip (0, 1) → (1, 1), θ 0 → 2π, z ≥ 0.2 m, then hover', 6, ['track'],
                   [(['sim_node.body_mass_scale.body=1.15'], ['3.5:1.5'])]),
     'lander': ('minimum-fuel landing, free final time; judged at touchdown', 7, ['track'],
-               [(['sim_node.body_mass_scale.body=1.1'], ['1.5:0.5'])]),
+               [(['sim_node.body_mass_scale.body=0.9'], ['1.5:0.5']),
+                (['sim_node.body_mass_scale.body=1.1'], ['1.5:0.5'])]),
     'diffdrive': ('the 2 m × 1 m figure-eight in 20 s by flatness (/odom → /cmd_vel)', 26, [], []),
 }
 START, END = '<!-- robot-table:start -->', '<!-- robot-table:end -->'
