@@ -117,19 +117,21 @@ def main() -> int:
     got = {'cmds': 0, 'misses': 0, 'upright': 0, 'states': 0, 'last_cmd': None, 'max_gap': 0.0,
            'last_state': None, 'max_state_gap': 0.0}
 
-    def on_command(m):
+    def arrived(last: str, gap: str):
+        """Note an arrival: got[gap], the window's largest time between two, from got[last]."""
         now = time.monotonic()
-        if got['last_cmd'] is not None:
-            got['max_gap'] = max(got['max_gap'], now - got['last_cmd'])
+        if got[last] is not None:
+            got[gap] = max(got[gap], now - got[last])
+        got[last] = now
+
+    def on_command(m):
+        arrived('last_cmd', 'max_gap')
         got['cmds'] += 1
-        got['last_cmd'] = now
     node.create_subscription(Float64MultiArray, '/effort_controller/commands', on_command, 10)
 
     def on_state(m):
-        theta, now = m.position[list(m.name).index('hinge')], time.monotonic()
-        if got['last_state'] is not None:  # (with the command gap: a stall of the simulator, or of this observer)
-            got['max_state_gap'] = max(got['max_state_gap'], now - got['last_state'])
-        got['last_state'] = now
+        arrived('last_state', 'max_state_gap')   # (with the command gap: a stall of the simulator, or of this observer)
+        theta = m.position[list(m.name).index('hinge')]
         got['states'] += 1
         got['upright'] += abs(math.remainder(theta - math.pi, 2 * math.pi)) < 0.3
 
