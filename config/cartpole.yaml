@@ -52,6 +52,11 @@ nmpc_node:
       ipopt:
         ipopt:
           max_iter: 100
+      rti_split:           # its Hessian, Jacobian and constraint functions compiled likewise (control/rti.py)
+        jit: true
+        compiler: shell
+        jit_options:
+          flags: [-O1]
       codegen:             # the RTI step generated to C (nmpc_ros/codegen), compiled once and cached
         cflags: [-O2]
     wrap_angles: [hinge]

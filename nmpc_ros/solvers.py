@@ -162,7 +162,10 @@ def _compile(name, solver, nlp, opts, path: Path):
     cwd = os.getcwd()
     os.chdir(build)  # CasADi writes the generated C source to the working directory
     try:
+        # jit_cleanup off: the build folder goes as a whole below; on, a loaded sqpmethod warns when it is
+        # destroyed that it failed to remove the source (which is not beside the loaded library)
         function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
+                                                             'jit_cleanup': False,
                                                              'jit_options': {'directory': f'{lib}{os.sep}'}}))
         partial = build / path.name
         function.save(str(partial))

@@ -105,7 +105,8 @@ def test_problems_it_cannot_condense_are_refused():
 
 
 def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command():
-    ctrl = controller(horizon_steps=80)  # 4 s of an unstable pole: sensitivities beyond double precision
+    # 4 s of an unstable pole: sensitivities beyond double precision (interpreted: a new problem would compile)
+    ctrl = controller(horizon_steps=80, **{'solver_options.rti_split.jit': False})
     x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
     x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
     failed = []

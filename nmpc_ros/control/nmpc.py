@@ -84,6 +84,8 @@ class NMPC:
         """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
         step generated to C and loaded (nmpc_ros/codegen)."""
         backend, nlpsol_options = ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
+        if self.split:
+            RealTimeIteration.check(tr)  # refused before a solver is built (or compiled) for nothing
         solver = OCPSolver(tr, backend, nlpsol_options)
         if self.backend == 'codegen':
             solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)

@@ -24,6 +24,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 from scipy.linalg import solve_triangular
+from scipy.sparse import csc_matrix
+
+from ..buffered import Buffered
 
 TOL = 1e-10             # box-QP feasibility and sign tolerance (scaled by the data)
 REGULARIZATION = 1e-9   # a condensed Hessian that is not positive definite gets this (relative) lowest eigenvalue
@@ -59,17 +62,10 @@ def box_qp(H, c, lo, hi, status=None, max_iter: int = 100):
     raise RuntimeError(f'box QP: no solution in {max_iter} iterations')
 
 
-class Dense:
-    """A DM of one sparsity as a dense array, from its nonzeros (numpy's conversion of a sparse DM is ~20x slower)."""
-
-    def __init__(self, sparsity: ca.Sparsity):
-        rows, cols = sparsity.get_triplet()
-        self.index, self.shape = (np.array(rows, int), np.array(cols, int)), sparsity.shape
-
-    def fill(self, dm: ca.DM) -> np.ndarray:
-        out = np.zeros(self.shape)
-        out[self.index] = dm.nonzeros()
-        return out
+def dense_index(sparsity: ca.Sparsity) -> tuple:
+    """(rows, cols) of a sparsity's nonzeros in order: ``A[index] = nonzeros`` fills a dense array."""
+    rows, cols = sparsity.get_triplet()
+    return np.array(rows, int), np.array(cols, int)
 
 
 @dataclass
@@ -87,7 +83,7 @@ class Prepared:
     d: np.ndarray         # (nX,) dX = d + D Δx0 + M dU
     D: np.ndarray
     M: np.ndarray
-    H: np.ndarray         # (nw, nw) the Lagrangian Hessian, dense
+    H: np.ndarray         # (nnz,) the Lagrangian Hessian's nonzeros (RealTimeIteration.hessian)
     grad: np.ndarray      # (nw,) cost gradient
     JX: np.ndarray        # (ng, nX) the constraint Jacobian's state columns
     JU: np.ndarray        # (ng, nU) and its control columns
@@ -99,10 +95,24 @@ class RealTimeIteration:
     its nlp_hess_l and nlp_jac_fg are used)."""
 
     def __init__(self, tr, solver: ca.Function):
+        self.G = self.check(tr)                  # (ng, nx): lbg - g moves by G Δx0
         self.tr = tr
-        self.hess = solver.get_function('nlp_hess_l')
-        self.jac = solver.get_function('nlp_jac_fg')
-        self.fg = solver.get_function('nlp_fg')
+        hess, jac = solver.get_function('nlp_hess_l'), solver.get_function('nlp_jac_fg')
+        self.hess, self.jac, self.fg = Buffered(hess), Buffered(jac), Buffered(solver.get_function('nlp_fg'))
+        (_, xrows), (_, urows) = tr._layout['x'], tr._layout['u']
+        self.X, self.U = xrows.ravel(), urows.ravel()
+        self.u0 = urows[0]
+        self.nx = tr.p_x0.numel()
+        self.x0_rows = xrows[0]
+        h = hess.sparsity_out(0)
+        self._H = csc_matrix((np.zeros(h.nnz()), np.array(h.row()), np.array(h.colind())), shape=h.shape)
+        self._J, self._Jshape = dense_index(jac.sparsity_out('jac_g_x')), jac.sparsity_out('jac_g_x').shape
+        self.status = None   # the last box QP's active set (warm start of the next)
+
+    @staticmethod
+    def check(tr) -> np.ndarray:
+        """ValueError with the reason if the transcription ``tr`` cannot be condensed (before any solver is
+        built for it); else -dg/dx0 (ng, nx), constant."""
         nlp, p_x0 = tr.nlp, tr.p_x0
         dgdx0 = ca.jacobian(nlp['g'], p_x0)
         lam = ca.SX.sym('lam', nlp['g'].numel())
@@ -111,24 +121,18 @@ class RealTimeIteration:
                 ca.depends_on(dgdx0, ca.vertcat(nlp['x'], nlp['p'])):
             raise ValueError(f'rti_split: the initial state must enter {tr.name} only through a linear '
                              'initial-state constraint')
-        self.G = -ca.evalf(dgdx0).full()         # (ng, nx): lbg - g moves by G Δx0
-        (_, xrows), (_, urows) = tr._layout['x'], tr._layout['u']
-        self.X, self.U = xrows.ravel(), urows.ravel()
-        self.u0 = urows[0]
-        self.nx = p_x0.numel()
-        self.x0_rows = xrows[0]
-        if not (np.all(tr.lbg == tr.ubg) and tr.lbg.size == self.X.size):
+        X = tr._layout['x'][1].ravel()
+        if not (np.all(tr.lbg == tr.ubg) and tr.lbg.size == X.size):
             raise ValueError('rti_split: condensing needs equality constraints only, one per state variable '
                              f'({tr.lbg.size} constraints, {int(np.sum(tr.lbg != tr.ubg))} inequalities, '
-                             f'{self.X.size} state variables)')
-        if np.any(np.isfinite(tr.lbw[self.X])) or np.any(np.isfinite(tr.ubw[self.X])):
+                             f'{X.size} state variables)')
+        if np.any(np.isfinite(tr.lbw[X])) or np.any(np.isfinite(tr.ubw[X])):
             raise ValueError('rti_split: hard state bounds cannot be condensed; use soft ones '
                              '(state_bound_penalty > 0)')
-        self._H, self._J = Dense(self.hess.sparsity_out(0)), Dense(self.jac.sparsity_out('jac_g_x'))
-        pattern = ca.DM(self.jac.sparsity_out("jac_g_x"), 1).full()[:, self.X]
+        pattern = ca.DM(ca.jacobian_sparsity(nlp['g'], nlp['x']), 1).full()[:, X]
         if np.any(np.triu(pattern, 1)) or not np.all(np.diag(pattern)):
             raise ValueError('rti_split: the constraints must be in stage order (each state defined by its row)')
-        self.status = None   # the last box QP's active set (warm start of the next)
+        return -ca.evalf(dgdx0).full()
 
     def prepare(self, w, lam_g, p) -> Prepared:
         """The condensed QP around (w, lam_g) for parameters p whose x0 part is ignored (w's own x0 is used)."""
@@ -136,23 +140,24 @@ class RealTimeIteration:
         p = np.array(p, float)
         x0 = w[self.x0_rows]
         p[:self.nx] = x0
-        H = self._H.fill(self.hess(w, p, 1.0, lam_g))
-        _, grad, g, J = self.jac(w, p)
-        grad, g, J = np.array(grad.nonzeros()), np.array(g.nonzeros()), self._J.fill(J)
+        h = self.hess(w, p, 1.0, lam_g)[0]
+        H = self.hessian(h)
+        _, grad, g, jac = self.jac(w, p)
+        J = np.zeros(self._Jshape)
+        J[self._J] = jac
         JX, JU = J[:, self.X], J[:, self.U]
         with np.errstate(over='ignore', invalid='ignore'):
             rhs = solve_triangular(JX, np.column_stack([tr.lbg - g, self.G, -JU]), lower=True, check_finite=False)
             d, D, M = rhs[:, 0], rhs[:, 1:1 + self.nx], rhs[:, 1 + self.nx:]
-            T = np.zeros((w.size, self.U.size))
+            T = np.zeros((w.size, self.U.size))    # dw = T dU (+ the d and D terms)
             T[self.X], T[self.U] = M, np.eye(self.U.size)
             HT = H @ T
-            Hc = T.T @ HT
+            Hc = M.T @ HT[self.X] + HT[self.U]
             Hc = 0.5 * (Hc + Hc.T)
             s = np.zeros(w.size)
             s[self.X] = d
-            E = np.zeros((w.size, self.nx))
-            E[self.X] = D
-            c, C = T.T @ (H @ s + grad), HT.T @ E
+            r = H @ s + grad
+            c, C = M.T @ r[self.X] + r[self.U], HT[self.X].T @ D
         if not (np.all(np.isfinite(Hc)) and np.all(np.isfinite(c)) and np.all(np.isfinite(C))):
             raise FloatingPointError(f'condensing overflowed: the state sensitivities over {tr.N} intervals grow '
                                      'beyond floating point (an unstable model over a long horizon); use fewer '
@@ -164,8 +169,13 @@ class RealTimeIteration:
             regularized = REGULARIZATION * max(1.0, np.abs(Hc).max()) - np.linalg.eigvalsh(Hc)[0]
             Hc = Hc + regularized * np.eye(Hc.shape[0])
         return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, c=c, C=C, lo=tr.lbw[self.U] - w[self.U],
-                        hi=tr.ubw[self.U] - w[self.U], d=d, D=D, M=M, H=H, grad=grad, JX=JX, JU=JU,
+                        hi=tr.ubw[self.U] - w[self.U], d=d, D=D, M=M, H=h, grad=grad, JX=JX, JU=JU,
                         regularized=regularized)
+
+    def hessian(self, nonzeros) -> csc_matrix:
+        """The Lagrangian Hessian (nw, nw) with these nonzeros: one matrix, shared (valid until the next call)."""
+        self._H.data[:] = nonzeros
+        return self._H
 
     def feedback(self, q: Prepared, x0):
         """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
@@ -181,7 +191,7 @@ class RealTimeIteration:
         dw = np.zeros(q.w.size)
         dw[self.X] = q.d + q.D @ dx0 + q.M @ dU
         dw[self.U] = dU
-        r = q.H @ dw + q.grad
+        r = self.hessian(q.H) @ dw + q.grad
         lam_g = -solve_triangular(q.JX, r[self.X], trans='T', lower=True, check_finite=False)
         lam_x = np.zeros(q.w.size)
         lam_x[self.U] = -(r[self.U] + q.JU.T @ lam_g)
@@ -189,4 +199,4 @@ class RealTimeIteration:
         p = q.p.copy()
         p[:self.nx] = x0
         f, g = self.fg(w, p)
-        return w, lam_x, lam_g, p, float(f), np.array(g).ravel()
+        return w, lam_x, lam_g, p, float(f[0]), g

@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
+from ..buffered import Buffered
 from ..ocp import OCP, bound_violation
 
 
@@ -104,7 +105,8 @@ class Transcription:
         self._layout = _layout(self._vars)
         self.equality = [bool(a == b) for a, b in zip(self.lbg, self.ubg)]
         self._extra_names = list(extras)
-        self._read = ca.Function('read', [w, p], [self.T, ca.horzcat(*X), ca.horzcat(*U), *extras.values()])
+        self._read = Buffered(ca.Function('read', [w, p], [self.T, ca.horzcat(*X), ca.horzcat(*U), *extras.values()]),
+                              dense=True)
 
     # -- building blocks for subclasses -------------------------------------------------------------
     def _new(self, kind, s, n, lb, ub) -> ca.SX:
@@ -210,6 +212,6 @@ class Transcription:
     def read(self, w, p) -> dict:
         """T, knot states X (N+1, nx), knot controls U (N+1, nu) and the extras, from a primal solution."""
         out = self._read(w, p)
-        values = {'T': float(out[0]), 'X': np.array(out[1]).T, 'U': np.array(out[2]).T}
-        values.update({n: np.array(v) for n, v in zip(self._extra_names, out[3:])})
+        values = {'T': float(out[0][0, 0]), 'X': out[1].T, 'U': out[2].T}
+        values.update(zip(self._extra_names, out[3:]))
         return values

@@ -4,7 +4,10 @@ import casadi as ca
 import numpy as np
 
 from .. import integrators
+from ..buffered import Buffered
 from .base import Transcription
+
+FLOWS = 8  # mapped flows kept, one per number of sample times
 
 
 class Shooting(Transcription):
@@ -20,6 +23,7 @@ class Shooting(Transcription):
         x, u, tau = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('tau')
         flow, _ = self.integrate(lambda x_, u_: (m.f(x_, u_), 0), x, u, tau, steps)
         self._flow = ca.Function('flow', [x, u, tau], [flow])
+        self._flows = {}  # n -> the flow mapped over n points, Buffered (the FLOWS lengths last used)
         super().__init__(ocp, N)
 
     def step(self, k, x, u, h):
@@ -28,5 +32,8 @@ class Shooting(Transcription):
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
-        x = self._flow.map(len(t))(traj.x[k].T, traj.u[k].T, tau[None, :])
-        return np.array(x).T, traj.u[k]
+        flow = self._flows.pop(len(t), None) or Buffered(self._flow.map(len(t)), dense=True)
+        self._flows[len(t)] = flow  # the newest last
+        if len(self._flows) > FLOWS:
+            del self._flows[next(iter(self._flows))]
+        return flow(traj.x[k].T, traj.u[k].T, tau)[0].T, traj.u[k]

@@ -1,0 +1,51 @@
+"""A CasADi Function evaluated on numpy arrays through preallocated buffers (CasADi's Function.buffer).
+
+A call with numpy arguments converts each to a DM and each result back: about 30 us of overhead, more than
+evaluating a horizon's derivatives once they are compiled. Through the buffers a call costs about 0.3 us
+beyond the copies of its arguments and results.
+"""
+import threading
+
+import casadi as ca
+import numpy as np
+
+
+class Buffered:
+    """``function`` (dense inputs) called on numpy arrays. dense False: each result is its output's nonzeros
+    (nnz,) in CasADi's column-major order; True: each output densified, a (rows, cols) array. Results are
+    copies; each thread has buffers of its own (no lock, so a forked child cannot inherit a held one)."""
+
+    def __init__(self, function: ca.Function, dense: bool = False):
+        for i in range(function.n_in()):
+            if not function.sparsity_in(i).is_dense():
+                raise ValueError(f'{function.name()}: input {function.name_in(i)} must be dense')
+        if dense:
+            args = function.mx_in()
+            function = ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args)])
+        self.function = function
+        self.shapes = [function.size_out(i) for i in range(function.n_out())] if dense else None
+        self._local = threading.local()
+
+    def _buffers(self):
+        """This thread's (buffer, eval, inputs, outputs)."""
+        f = self.function
+        buffer, evaluate = f.buffer()
+        args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        out = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        for i, a in enumerate(args):
+            buffer.set_arg(i, memoryview(a))
+        for i, o in enumerate(out):
+            buffer.set_res(i, memoryview(o))
+        self._local.buffers = buffer, evaluate, args, out
+        return self._local.buffers
+
+    def __call__(self, *args) -> list:
+        buffer, evaluate, inputs, out = getattr(self._local, 'buffers', None) or self._buffers()
+        for i, a in zip(inputs, args):
+            i[:] = np.ravel(a, order='F')
+        evaluate()
+        if buffer.ret():
+            raise RuntimeError(f'{self.function.name()}: evaluation failed')
+        if self.shapes is None:
+            return [o.copy() for o in out]
+        return [o.reshape(s, order='F').copy() for o, s in zip(out, self.shapes)]
