@@ -1,5 +1,5 @@
 """Benchmark (issue 4, Acceptance: Benchmark): closed-loop cart-pole NMPC from hanging rest, ours (fatrop,
-ipopt, rti through the node's ControlLoop) against do-mpc and a textbook CasADi Opti NMPC on the same
+ipopt, rti, rti_split through the node's ControlLoop) against do-mpc and a textbook CasADi Opti NMPC on the same
 problem and plant. Prints per-step solve times, the closed-loop outcome of each and the speed ratios.
 
     python bench/nmpc_closed_loop.py [--runs R] [--dompc-lterm interval|integrand] [--jit]
@@ -18,7 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')  # as nmpc_node runs (nodes/entry.py); before numpy loads
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -35,14 +36,16 @@ SPEC = {'horizon_steps': 40, 'dt': 0.05, 'Q': [10.0, 10.0, 0.1, 0.1], 'R': [0.01
         'setpoint': [0.0, math.pi, 0.0, 0.0], 'integrator': 'rk4', 'integrator_steps': 1,
         'method': 'multiple_shooting'}
 DURATION = 5.0                     # [s] of closed loop
-OURS = ('fatrop', 'ipopt', 'rti')  # fatrop: the node's default
+OURS = ('fatrop', 'ipopt', 'rti', 'rti_split')  # fatrop: the node's default
 JIT = {'fatrop.jit': True, 'fatrop.compiler': 'shell', 'fatrop.jit_options': {'flags': ['-O2']}}
 TARGETS = {'do-mpc': 5.0, 'opti ipopt': 3.0}  # how many times faster ours (fatrop) should be than each
+SPLIT_TARGET = {'median_ms': 1.0, 'p99_ms': 3.0, 'do-mpc': 13.0}  # issue 13 target 1, for ours rti_split's wall
 LEGEND = """\
-wall: the whole controller call per control step (ours ControlLoop.step as nmpc_node calls it: wrap,
-  reference, NMPC.step with its warm start (NMPC.warm_start) and the nlpsol call, clamp; do-mpc make_step();
-  opti set_value + opti.solve() + set_initial). solver: the nlpsol call alone (ours StepResult.solve_time,
-  peers ipopt's t_wall_total). Statistics over steps 1..99 of every run; step 0 (the first solve from a
+wall: the whole controller work per control step (ours as nmpc_node does it: ControlLoop.step (wrap,
+  reference, NMPC.step, clamp), then once the command is out after_command + prepare (the predicted horizon,
+  the next step's warm start, and rti_split's preparation: linearizing and condensing its QP); do-mpc
+  make_step(); opti set_value + opti.solve() + set_initial). solver: the nlpsol call alone (ours
+  StepResult.solve_time, for rti_split the feedback phase, the QP a state waits for; peers ipopt's t_wall_total). Statistics over steps 1..99 of every run; step 0 (the first solve from a
   cold guess; opti's also builds its ipopt) is excluded and shown on its own (median over runs).
 build: one-time set-up (ours ControlLoop(), do-mpc model + MPC.setup(), opti declaring the problem).
 outcome (worst over runs): settle = time from which |theta - pi| < 0.05 rad for good (1 ms plant samples),
@@ -91,6 +94,8 @@ class Ours(Controller):
 
     def control(self, t, x):
         cmd = self.loop.step(t, x, 0.0, t)
+        self.loop.after_command()  # as nmpc_node, once the command is published
+        self.loop.prepare()
         return cmd.u[0], cmd.level == 'OK', cmd.solve_time, cmd.iterations
 
 
@@ -133,6 +138,7 @@ def summarize(name: str, loops: list, reference: list, u_max: float) -> dict:
     return {'name': name, 'note': loops[0].c.note, 'build_s': float(np.median([lp.build_s for lp in loops])),
             'step0_ms': 1e3 * float(np.median([r.wall[0] for r in recs])),
             'wall': stats_ms([w for r in recs for w in r.wall[1:]]),
+            'wall_p99_ms': 1e3 * float(np.percentile([w for r in recs for w in r.wall[1:]], 99)),
             'solver': stats_ms([s for r in recs for s in r.solver[1:]]),
             'iters': float(np.median(iters)) if iters else math.nan,
             'failed': sum(not ok for r in recs for ok in r.ok), 'steps': sum(len(r.ok) for r in recs),
@@ -177,6 +183,23 @@ def print_ratios(rows: list):
                   f'{wall:4.1f}x  {verdict:22} solver alone {solver:4.1f}x; {same}')
 
 
+def print_split_target(rows: list):
+    """Issue 13 target 1 for ours rti_split: its wall per step (feedback and preparation: all it does in a period)
+    against SPLIT_TARGET, and do-mpc's median over it."""
+    by_name = {r['name']: r for r in rows}
+    ours, peer = by_name.get('ours rti_split'), by_name.get('do-mpc')
+    if ours is None:
+        return
+    median, p99 = ours['wall'][0], ours['wall_p99_ms']
+    ratio = peer['wall'][0] / median if peer else math.nan
+    same = '' if peer is None else ('same outcome' if peer['success'] == ours['success'] else 'DIFFERENT outcome')
+    verdict = all([median <= SPLIT_TARGET['median_ms'], p99 <= SPLIT_TARGET['p99_ms'], ratio >= SPLIT_TARGET['do-mpc']])
+    print(f'\nissue 13 target 1, ours rti_split (wall: feedback + preparation): median {median:.3f} ms '
+          f'(<= {SPLIT_TARGET["median_ms"]:g}), p99 {p99:.3f} ms (<= {SPLIT_TARGET["p99_ms"]:g}), do-mpc / ours '
+          f'{ratio:.1f}x (>= {SPLIT_TARGET["do-mpc"]:g}x): {"met" if verdict else "NOT met"}; the feedback phase '
+          f'alone (solver) {ours["solver"][0]:.3f} ms median; {same}')
+
+
 def git_state() -> str:
     """HEAD and the uncommitted files of the core, as measured."""
     def git(*args):
@@ -213,6 +236,7 @@ def main():
     print_table(rows)
     print(LEGEND)
     print_ratios(rows)
+    print_split_target(rows)
     print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
 
 
