@@ -2,6 +2,7 @@
 OSQP, its step against the sqpmethod RTI step from the same warm start, the prepared step against the one
 prepared on the state's path, and the problems it refuses. (Its closed-loop swing-up: test_control.py.)"""
 import math
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -95,6 +96,34 @@ def test_a_step_prepared_beforehand_equals_one_prepared_on_the_states_path():
     other = x_ref.copy()
     other[:, 0] = 0.5   # another reference than prepared for: prepared again, on the state's path
     assert ahead.step(x, other, u_ref, 0.26).status.endswith("(prepared on the state's path)")
+
+
+def test_a_qp_the_pivoting_cannot_solve_goes_to_qpoases_and_gets_the_optimum_osqp_finds(capfd):
+    """An ill-conditioned condensed Hessian (condition 1e10, as a long horizon of an unstable model gives) on
+    which the block principal pivoting cycles: the feedback takes qpOASES's solution; and qpOASES's banner is
+    kept off stdout."""
+    ctrl = controller()
+    assert 'qpOASES' not in capfd.readouterr().out
+    x, x_ref, u_ref = balance(ctrl, 2)
+    ctrl.prepare(0.1, x_ref, u_ref)
+    q = ctrl.prepared[2]
+    rng, n = np.random.default_rng(3), q.c.size
+    basis, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    H = basis @ np.diag(np.logspace(-4, 6, n)) @ basis.T
+    hard = replace(q, Hc=0.5 * (H + H.T), c=1e3 * rng.normal(size=n), C=np.zeros_like(q.C), lo=-np.ones(n),
+                   hi=np.ones(n))
+    with pytest.raises(RuntimeError, match='box QP'):
+        box_qp(hard.Hc, hard.c, hard.lo, hard.hi, max_iter=100)
+    split = ctrl.solver.split
+    u, dU = split.feedback(hard, hard.x0)
+    osqp = ca.conic('osqp', 'osqp', {'h': ca.Sparsity.dense(n, n), 'a': ca.Sparsity(0, n)},
+                    {'osqp': {'verbose': False, 'eps_abs': 1e-12, 'eps_rel': 1e-12, 'max_iter': 200000}})
+    expected = np.array(osqp(h=hard.Hc, g=hard.c, lbx=hard.lo, ubx=hard.hi)['x']).ravel()
+    assert split.solved_by == 'qpOASES' and dU == pytest.approx(expected, abs=1e-8)
+    assert 10 < np.sum(np.abs(dU) > 1 - 1e-9) < n  # bounds active and not: a real active-set problem
+    assert u == pytest.approx(q.w[split.u0] + dU[:1])
+    split.feedback(q, q.x0)  # the next, well-conditioned QP is the pivoting's again
+    assert split.solved_by == 'pivoting'
 
 
 def test_problems_it_cannot_condense_are_refused():

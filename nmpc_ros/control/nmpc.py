@@ -220,6 +220,7 @@ class NMPC:
                               time.perf_counter() - started, np.nan, None, converged=False)
         self.pending = (q, np.array(x, float), dU, t)
         status = 'RTI feedback' + ('' if ready else ' (prepared on the state\'s path)') + \
+            (', QP by qpOASES (the pivoting did not converge)' if split.solved_by == 'qpOASES' else '') + \
             (f', Hessian regularized by {q.regularized:.1e}' if q.regularized else '')
         return StepResult(u, bool(np.all(np.isfinite(u))), status, 1, time.perf_counter() - started, np.nan, None)
 

@@ -10,7 +10,8 @@ and the QP in the control increments dU alone is
 
 with its Hessian factored (made positive definite when it is not). Feedback, when the state x0 arrives:
 Δx0 = x0 - the initial state assumed in preparation (x0 enters the NLP only through its initial-state
-constraint, checked when built), one dense box-QP solve; the command is u_0 + dU_0. ``expand`` then
+constraint, checked when built), one dense box-QP solve (block principal pivoting; qpOASES when that does
+not converge, as on an ill-conditioned Hc); the command is u_0 + dU_0. ``expand`` then
 recovers the whole step (w + dw and the QP's multipliers) for the prediction and the next linearization.
 
 Needs a problem whose constraints are all equalities with one row per state variable (multiple shooting's
@@ -19,6 +20,11 @@ suits short horizons of an unstable model: the cart-pole's state sensitivities g
 from N = 60 (3 s) the condensed Hessian is beyond double precision (not positive definite, then overflow:
 FloatingPointError, a failed step); N = 40 works. Longer horizons need a stage-wise (Riccati) QP solver.
 """
+import ctypes
+import io
+import os
+import sys
+from contextlib import contextmanager, redirect_stdout
 from dataclasses import dataclass
 
 import casadi as ca
@@ -30,6 +36,8 @@ from ..buffered import Buffered
 
 TOL = 1e-10             # box-QP feasibility and sign tolerance (scaled by the data)
 REGULARIZATION = 1e-9   # a condensed Hessian that is not positive definite gets this (relative) lowest eigenvalue
+_libc = ctypes.CDLL(None)
+PIVOTING_ITER = 25      # block principal pivoting iterations before the QP goes to qpOASES
 
 
 def box_qp(H, c, lo, hi, status=None, max_iter: int = 100):
@@ -60,6 +68,30 @@ def box_qp(H, c, lo, hi, status=None, max_iter: int = 100):
             wrong = np.arange(n) == np.flatnonzero(wrong)[-1]
         s = np.where(wrong & free, np.where(x < lo, -1, 1), np.where(wrong, 0, s))
     raise RuntimeError(f'box QP: no solution in {max_iter} iterations')
+
+
+@contextmanager
+def _stdout_off():
+    """Standard output discarded meanwhile (qpOASES prints its copyright banner when it is created), both
+    file descriptor 1 and Python's sys.stdout (where CasADi sends it when sys.stdout is not that descriptor)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with open(os.devnull, 'w') as null:
+        os.dup2(null.fileno(), 1)
+    try:
+        with redirect_stdout(io.StringIO()):
+            yield
+    finally:
+        _libc.fflush(None)  # what C's stdio buffered goes to /dev/null too
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def qpoases(n: int) -> ca.Function:
+    """qpOASES (CasADi's conic) for a dense QP in n variables with bounds only."""
+    with _stdout_off():
+        return ca.conic('rti_qpoases', 'qpoases', {'h': ca.Sparsity.dense(n, n), 'a': ca.Sparsity(0, n)},
+                        {'printLevel': 'none', 'error_on_fail': False})
 
 
 def dense_index(sparsity: ca.Sparsity) -> tuple:
@@ -108,6 +140,8 @@ class RealTimeIteration:
         self._H = csc_matrix((np.zeros(h.nnz()), np.array(h.row()), np.array(h.colind())), shape=h.shape)
         self._J, self._Jshape = dense_index(jac.sparsity_out('jac_g_x')), jac.sparsity_out('jac_g_x').shape
         self.status = None   # the last box QP's active set (warm start of the next)
+        self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
+        self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
 
     @staticmethod
     def check(tr) -> np.ndarray:
@@ -179,8 +213,18 @@ class RealTimeIteration:
 
     def feedback(self, q: Prepared, x0):
         """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
-        dx0 = np.asarray(x0, float) - q.x0
-        dU, self.status, _ = box_qp(q.Hc, q.c + q.C @ dx0, q.lo, q.hi, self.status)
+        c = q.c + q.C @ (np.asarray(x0, float) - q.x0)
+        try:
+            dU, self.status, _ = box_qp(q.Hc, c, q.lo, q.hi, self.status, PIVOTING_ITER)
+            self.solved_by = 'pivoting'
+        except (RuntimeError, np.linalg.LinAlgError) as e:  # an ill-conditioned Hc: an active-set solver made for it
+            out, stats = self.qp(h=q.Hc, g=c, lbx=q.lo, ubx=q.hi), self.qp.stats()
+            dU = np.clip(np.array(out['x']).ravel(), q.lo, q.hi)
+            if not (stats['success'] and np.all(np.isfinite(dU))):
+                raise RuntimeError(f'{e}; qpOASES: {stats["return_status"]}') from None
+            scale = TOL * (1.0 + np.abs(c).max(initial=0.0))
+            self.status = np.where(dU <= q.lo + scale, -1, np.where(dU >= q.hi - scale, 1, 0))
+            self.solved_by = 'qpOASES'
         return q.w[self.u0] + dU[:self.u0.size], dU
 
     def expand(self, q: Prepared, x0, dU):
