@@ -1,7 +1,6 @@
 """What single and multiple shooting share: a piecewise-constant control and an integrator per interval,
 which is also how the solution is interpolated between knots."""
 import casadi as ca
-import numpy as np
 
 from .. import integrators
 from ..buffered import Buffered
