@@ -1,8 +1,10 @@
 """nmpc_node as a real process: the main job's three modes end to end (sim, planner, controller over
 DDS, through ``nmpc-ros launch``), and the faults the controller must survive."""
+import itertools
 import json
 import os
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -192,6 +194,28 @@ def horizon_end(ros, states):
     with ros.record(JointTrajectory, '/nmpc_node/predicted_trajectory') as got:
         ros.spin_until(lambda: len(got) > 20, 10.0, every=lambda: pub.publish(next(it)), period=0.01)
     return got[-1][1].points[-1].positions[0]
+
+
+def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller):
+    """rate 60 Hz on states stamped 10 ms apart: a step is due a period after the last one's due time, so 6 of
+    every 10 states are stepped (60 Hz); stepping only a whole period after the last step's state would step
+    every second one (50 Hz), as it did: a simulator in 2 ms ticks at 200 Hz (states 4 and 6 ms apart) was
+    stepped at 100 Hz."""
+    controller(rate=60.0, solver='rti_split')
+    pub, t0, count = ros.publisher(JointState, '/joint_states'), time.time(), itertools.count()
+
+    def publish():
+        msg = joint_state(['slider', 'hinge'], [0.0, np.pi - 0.1], [0.0, 0.0])
+        stamp = t0 + 0.01 * next(count)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int(round(stamp % 1 * 1e9)) % 1000000000
+        pub.publish(msg)
+    with ros.record(JointTrajectory, '/nmpc_node/predicted_trajectory') as got:
+        ros.spin_for(4.0, every=publish, period=0.01)
+    stamps = np.unique([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in got])
+    stamps = stamps[stamps > stamps[0] + 1.0]  # after a second of warm-up
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 55.0 < rate < 61.0, rate
+    assert np.all(np.diff(stamps) < 0.0205)  # every step on the first state that was due: 10 or 20 ms apart
 
 
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller):

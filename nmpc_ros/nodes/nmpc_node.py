@@ -4,8 +4,11 @@ Subscribes joint_states (any joint order; odom for a diff-drive base, see robot_
 loop (nmpc_ros.control.supervisor) and publishes effort_controller/commands (cmd_vel for a diff-drive
 base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (global, its status names
 carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1.
-A control step runs when a state arrives at least one period (1/``rate``, in its stamps' time) after the
-state of the previous step, so that commands follow fresh states. States are taken and stepped on a thread
+A control step runs when a state arrives at or after the step's due time, on a grid of periods (1/``rate``)
+in the states' time: one period after the previous step's due time, or after its state's stamp if that was
+later (a step that fell behind does not make later ones catch up). So commands follow fresh states at the
+rate also when the states' spacing jitters around the period (a simulator in 2 ms ticks publishing at 200 Hz
+stamps its states 4 and 6 ms apart). States are taken and stepped on a thread
 of their own (nodes/dedicated.py), not by the executor, under the loop's lock (taken once it is held: never a
 state that aged while an executor callback held it); on a state the command is published first, then the
 predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
@@ -130,6 +133,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.stuck_reported = None    # the start time of the stuck step whose stack was logged
         self.configured_at, self.stepped = time.monotonic(), False
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
+        self.next_due = -float('inf')  # [s] in the states' time: a state stamped from then on is stepped
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
@@ -183,8 +187,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         return call
 
     def on_state(self, msg):
-        """A state (on the state thread, under the lock, DedicatedSubscription): a control step when it is a
-        period on."""
+        """A state (on the state thread, under the lock, DedicatedSubscription): a control step when it is due."""
         arrived = time.perf_counter()
         try:
             stamp, x = self.io.state(msg)
@@ -198,9 +201,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                                    (', with a new plan' if self.loop.needs_plan else ''))
             self.loop.restart()
             self.pending_plan, self.plan_requested_at = None, None
-            self.last_step_stamp = self.last_step_clock = -float('inf')
+            self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
         self.state = (stamp, x, self.now())
-        if self.state[0] - self.last_step_stamp >= self.loop.period - 1e-6:
+        if self.state[0] >= self.next_due - 1e-6:
             self.control_step(arrived)
 
     def on_plan(self, msg: JointTrajectory):
@@ -375,7 +378,10 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.loop.deadline_missed()  # (a warm-up step while holding delays no command)
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
         self.stepped = True
-        self.last_step_stamp = stamp if x is not None else self.last_step_stamp
+        if x is not None and stamp > self.last_step_stamp:  # (a timer step on the same state moves nothing)
+            due = self.next_due + self.loop.period
+            self.next_due = due if due > stamp else stamp + self.loop.period
+            self.last_step_stamp = stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
             if cmd.level == 'WAIT':  # (rclpy ties a severity to each logging call site)
