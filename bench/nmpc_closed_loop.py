@@ -2,7 +2,7 @@
 ipopt, rti, rti_split through the node's ControlLoop) against do-mpc and a textbook CasADi Opti NMPC on the same
 problem and plant. Prints per-step solve times, the closed-loop outcome of each and the speed ratios.
 
-    python bench/nmpc_closed_loop.py [--runs R] [--dompc-lterm interval|integrand] [--jit]
+    python bench/nmpc_closed_loop.py [--runs R] [--dompc-lterm interval|integrand] [--jit] [--only NAME ...]
 
 The problem is nmpc_node's configuration (config/cartpole.yaml), checked against the issue's numbers. The
 plant is the independent Kelly equations (bench/peers/common.py), RK4 at 1 ms, the command held over each
@@ -84,6 +84,7 @@ class Ours(Controller):
         self.p = node_params(solver)
         self.p['solver_options'].update(options or {})
         self.name = f'ours {solver}{label}'
+        self.phases = []
         self.note = ('rti: one SQP iteration (qrqp) per step' if solver == 'rti' else solver) + \
             ', warm start: the previous primal+dual solution moved one interval (NMPC.warm_start)'
         if options:
@@ -91,11 +92,16 @@ class Ours(Controller):
 
     def build(self):
         self.loop = ControlLoop(problems.model_of(self.p), self.p)
+        self.phases.append([])  # this run's, per step [s]: ControlLoop.step (to the command), after_command, prepare
 
     def control(self, t, x):
+        started = time.perf_counter()
         cmd = self.loop.step(t, x, 0.0, t)
+        commanded = time.perf_counter()
         self.loop.after_command()  # as nmpc_node, once the command is published
+        horizon = time.perf_counter()
         self.loop.prepare()
+        self.phases[-1].append((commanded - started, horizon - commanded, time.perf_counter() - horizon))
         return cmd.u[0], cmd.level == 'OK', cmd.solve_time, cmd.iterations
 
 
@@ -183,21 +189,25 @@ def print_ratios(rows: list):
                   f'{wall:4.1f}x  {verdict:22} solver alone {solver:4.1f}x; {same}')
 
 
-def print_split_target(rows: list):
+def print_split_target(rows: list, split):
     """Issue 13 target 1 for ours rti_split: its wall per step (feedback and preparation: all it does in a period)
-    against SPLIT_TARGET, and do-mpc's median over it."""
+    against SPLIT_TARGET, and do-mpc's median over it; ``split``: its Ours (the phases of every run), or None when it did not run."""
     by_name = {r['name']: r for r in rows}
     ours, peer = by_name.get('ours rti_split'), by_name.get('do-mpc')
-    if ours is None:
+    if split is None:
         return
     median, p99 = ours['wall'][0], ours['wall_p99_ms']
     ratio = peer['wall'][0] / median if peer else math.nan
     same = '' if peer is None else ('same outcome' if peer['success'] == ours['success'] else 'DIFFERENT outcome')
     verdict = all([median <= SPLIT_TARGET['median_ms'], p99 <= SPLIT_TARGET['p99_ms'], ratio >= SPLIT_TARGET['do-mpc']])
+    phases = 1e3 * np.median(np.vstack([run[1:] for run in split.phases]), axis=0)
     print(f'\nissue 13 target 1, ours rti_split (wall: feedback + preparation): median {median:.3f} ms '
           f'(<= {SPLIT_TARGET["median_ms"]:g}), p99 {p99:.3f} ms (<= {SPLIT_TARGET["p99_ms"]:g}), do-mpc / ours '
           f'{ratio:.1f}x (>= {SPLIT_TARGET["do-mpc"]:g}x): {"met" if verdict else "NOT met"}; the feedback phase '
           f'alone (solver) {ours["solver"][0]:.3f} ms median; {same}')
+    print(f'  its phases, medians: ControlLoop.step to the command {phases[0]:.3f} ms (the feedback QP in it), '
+          f'after_command (the step\'s horizon from the QP) {phases[1]:.3f} ms, prepare (warm start, '
+          f'linearization, condensing) {phases[2]:.3f} ms')
 
 
 def git_state() -> str:
@@ -219,6 +229,9 @@ def main():
     ap.add_argument('--dompc-lterm', choices=('interval', 'integrand'), default='interval',
                     help="do-mpc's lterm: dt·L (default; the same problem) or L (unscaled)")
     ap.add_argument('--jit', action='store_true', help="add ours fatrop+jit (a C compiler; ~1 min build per run)")
+    ap.add_argument('--only', nargs='+', metavar='NAME',
+                    help="only these controllers, e.g. --only 'ours rti_split' do-mpc (default: all; dθ is then "
+                         'against the first)')
     args = ap.parse_args()
     start = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   '
@@ -229,14 +242,20 @@ def main():
     print(f'problem: {p}; plant: Kelly equations, RK4 at 1 ms, ZOH\n')
     controllers = [Ours(s) for s in OURS] + ([Ours('fatrop', JIT, '+jit')] if args.jit else [])
     controllers += peers(p, args.dompc_lterm)
+    if args.only:
+        unknown = set(args.only) - {c.name for c in controllers}
+        if unknown:
+            raise SystemExit(f'bench: no controller {", ".join(sorted(unknown))}; known: '
+                             f'{", ".join(c.name for c in controllers)}')
+        controllers = [c for c in controllers if c.name in args.only]
     plant = Plant(p)
     runs = [run_once(controllers, p, plant, r) for r in range(args.runs)]
-    reference = [run['ours fatrop'] for run in runs]
+    reference = [run.get('ours fatrop', run[controllers[0].name]) for run in runs]
     rows = [summarize(c.name, [run[c.name] for run in runs], reference, p.u_max) for c in controllers]
     print_table(rows)
     print(LEGEND)
     print_ratios(rows)
-    print_split_target(rows)
+    print_split_target(rows, next((c for c in controllers if c.name == 'ours rti_split'), None))
     print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
 
 
