@@ -2,7 +2,7 @@
 nmpc_node (50 Hz, setpoint mode: swing-up and balance) under a namespace of its own, started with
 ``nmpc-ros launch --namespace robotI --nodes sim nmpc`` (so each launcher also records its robot).
 
-    python bench/multi_robot.py [--robots 1 2 4 8] [--duration 15] [--json FILE]
+    python bench/multi_robot.py [--robots 1 2 4 8] [--duration 15] [--solver NAME] [--json FILE]
 
 For each K, the K launches start together, and their controllers hold the safe command until this process
 subscribes to their command topics (``min_subscribers`` 3: the sim, the recorder and this observer),
@@ -136,14 +136,16 @@ def window_figures(obs: Observer, robot: str, t0: float, t1: float) -> dict:
             'rtf': float(np.polyfit(arrived, stamps, 1)[0]) if len(reps) > 2 else math.nan}
 
 
-def run_k(executor, k: int, duration: float, folder: Path) -> dict:
-    """K robots at once; the row of the table (or a failure's reason in 'error')."""
+def run_k(executor, k: int, duration: float, folder: Path, solver: str = None) -> dict:
+    """K robots at once (``solver``: nmpc_node's, None: the configuration's); the row of the table (or a
+    failure's reason in 'error')."""
     robots = [f'robot{i + 1}' for i in range(k)]
     obs = Observer(robots)
     executor.add_node(obs)
     load_before = os.getloadavg()
     launches = {r: node_rate.QuietNode(r, [str(BIN / 'nmpc-ros'), 'launch', '--namespace', r, '--nodes', 'sim', 'nmpc',
                                            '--duration', str(duration), '--set', 'nmpc_node.min_subscribers=3',
+                                           *(['--set', f'nmpc_node.solver={solver}'] if solver else []),
                                            '--summary', str(folder / f'{r}.json'), '--out', str(folder)])
                 for r in robots}
     row, trees = {'K': k, 'load_before': load_before}, {}
@@ -225,6 +227,7 @@ def main():
     ap.add_argument('--robots', type=int, nargs='+', default=[1, 2, 4, 8], help='the K to try, in order')
     ap.add_argument('--duration', type=float, default=15.0, help='seconds of closed loop per robot')
     ap.add_argument('--json', type=Path, help='also write the rows as JSON')
+    ap.add_argument('--solver', help="nmpc_node's solver (default: config/cartpole.yaml's)")
     ap.add_argument('--all', action='store_true', help='try every K even after one lost a pole (by default the '
                     'larger K are skipped then: they only load the machine more)')
     args = ap.parse_args()
@@ -236,7 +239,7 @@ def main():
     try:
         for k in args.robots:
             with tempfile.TemporaryDirectory(prefix=f'nmpc_multi_robot_{k}_') as folder:
-                rows.append(run_k(executor, k, args.duration, Path(folder)))
+                rows.append(run_k(executor, k, args.duration, Path(folder), args.solver))
             print(f'K = {k}: {json.dumps(rows[-1], default=float)}', flush=True)
             lost = 'error' in rows[-1] or not all(r['settled'] for r in rows[-1]['robots'].values())
             if lost and not args.all and k != args.robots[-1]:
