@@ -196,12 +196,9 @@ def horizon_end(ros, states):
     return got[-1][1].points[-1].positions[0]
 
 
-def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller):
-    """rate 60 Hz on states stamped 10 ms apart: a step is due a period after the last one's due time, so 6 of
-    every 10 states are stepped (60 Hz); stepping only a whole period after the last step's state would step
-    every second one (50 Hz), as it did: a simulator in 2 ms ticks at 200 Hz (states 4 and 6 ms apart) was
-    stepped at 100 Hz."""
-    controller(rate=60.0, solver='rti_split')
+def horizon_stamps(ros, seconds: float) -> list:
+    """Publish states stamped 10 ms apart (from now) at 100 Hz for ``seconds``; the stamps [s] of the predicted
+    horizons that came, in arrival order (a horizon is stamped with the state it was computed from)."""
     pub, t0, count = ros.publisher(JointState, '/joint_states'), time.time(), itertools.count()
 
     def publish():
@@ -210,12 +207,31 @@ def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller
         msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp), int(round(stamp % 1 * 1e9)) % 1000000000
         pub.publish(msg)
     with ros.record(JointTrajectory, '/nmpc_node/predicted_trajectory') as got:
-        ros.spin_for(4.0, every=publish, period=0.01)
-    stamps = np.unique([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in got])
+        ros.spin_for(seconds, every=publish, period=0.01)
+    return [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in got]
+
+
+def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller):
+    """rate 60 Hz on states stamped 10 ms apart: a step is due a period after the last one's due time, so 6 of
+    every 10 states are stepped (60 Hz); stepping only a whole period after the last step's state would step
+    every second one (50 Hz), as it did: a simulator in 2 ms ticks at 200 Hz (states 4 and 6 ms apart) was
+    stepped at 100 Hz."""
+    controller(rate=60.0, solver='rti_split')
+    stamps = np.unique(horizon_stamps(ros, 4.0))
     stamps = stamps[stamps > stamps[0] + 1.0]  # after a second of warm-up
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 55.0 < rate < 61.0, rate
     assert np.all(np.diff(stamps) < 0.0205)  # every step on the first state that was due: 10 or 20 ms apart
+
+
+def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
+    """rate 200 Hz on states 10 ms apart: each state is stepped once (100 Hz); the no-state timer does not step
+    a state again before the next one comes (it did: 236 steps on 187 states here, and `nmpc-ros launch` at rate
+    200 on the sim's 100 Hz reported 139 Hz). Only a gap of 30 ms in this test's publishing lets it."""
+    controller(rate=200.0, solver='rti_split')
+    stamps = horizon_stamps(ros, 3.0)[50:]  # after the warm-up
+    again = len(stamps) - len(set(stamps))  # (a state stepped again: the timer's, when none came for 30 ms)
+    assert len(stamps) > 100 and again <= 0.03 * len(stamps), again
 
 
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller):

@@ -327,7 +327,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         try:
             if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None:
                 self.request_plan()
-            if self.now() - self.last_step_clock > 1.5 * self.loop.period:  # no state has triggered a step
+            # no state has triggered a step for 1.5 of the timer's periods (not the rate's: with states slower
+            # than the rate, it would step each state again before the next one came)
+            if self.now() - self.last_step_clock > 1.5 * max(self.loop.period, TIMER_MIN_PERIOD_S):
                 self.control_step()
         finally:
             self.lock.release()
