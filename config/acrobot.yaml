@@ -33,7 +33,9 @@ planner_node:
 #   balancing lose it (the plan saturates the elbow, |u| = 6 N m; a plan bounded to 5 N m loses even nominal).
 # - rti (one SQP step per period; codegen runs the same step compiled): track with N = 10, 15, 20 and two
 #   weightings passes at most one of nominal / 0.9x / 1.1x each (diverging iterates; N = 20 with 3 SQP
-#   iterations and 1000 QP iterations: none), setpoint N = 60 none.
+#   iterations and 1000 QP iterations: none), setpoint N = 60 none. rti_split (the same step, split) fails
+#   track N = 20 nominal over DDS likewise: its iterates diverge until condensing overflows (every step
+#   then keeps the previous solution, within the torque limit), and the acrobot does not settle.
 # - setpoint (NMPC to upright, no plan) needs N = 60 to see the swing (60 x 0.05 s); over DDS its fatrop
 #   solves (18-22 ms median, 166-200 ms p95, 17-19 Hz at load 2.6-4.8) miss 50 Hz; it does not settle.
 #   With this file's N = 20 it does not swing up even in the core.
