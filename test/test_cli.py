@@ -126,6 +126,17 @@ def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words
     assert '[sim_node]' not in r.stdout and 'Traceback' not in r.stderr
 
 
+def test_prepare_builds_the_configured_solver_and_every_other_compiled_one(tmp_path):
+    """config/cartpole.yaml: fatrop (configured) and rti_split (jit: true) both, codegen's cflags not a jit;
+    a robot whose file has no other jit solver builds its configured one alone."""
+    r = run(cli('prepare', '--robot', 'cartpole'), cwd=tmp_path, timeout=600.0)
+    ready = [line.split('(')[1].split(')')[0] for line in r.stdout.splitlines() if 'controller ready' in line]
+    assert r.returncode == 0 and ready == ['fatrop', 'rti_split'], r.stdout + r.stderr
+    assert 'qpOASES' not in r.stdout and 'WARNING' not in r.stderr, r.stdout + r.stderr
+    r = run(cli('prepare', '--robot', 'pendulum'), cwd=tmp_path, timeout=600.0)
+    assert r.returncode == 0 and r.stdout.count('controller ready') == 1 and '(ipopt)' in r.stdout, r.stdout
+
+
 def test_launch_unknown_robot_says_which_exist(tmp_path):
     result = run(cli('launch', '--robot', 'nosuchrobot'), cwd=tmp_path)
     assert result.returncode == 2
