@@ -61,7 +61,9 @@ def test_launch_runs_for_duration_and_exits_cleanly(ros, spawn, tmp_path):
     ros.messages(JointState, '/joint_states', 10, timeout=20.0)
     p.track_children()
     assert p.wait(timeout=40.0) == 0, p.output
-    assert '[sim_node] ' in p.output
+    assert '[sim_node] ' in p.output and '[planner_node] ' in p.output
+    # nothing printed at exit: the planner's queued executor callbacks finish first (runner._drain)
+    assert 'never retrieved' not in p.output and 'Traceback' not in p.output, p.output
 
 
 def launched_nodes(p, quiet=2.0, timeout=30.0) -> dict:

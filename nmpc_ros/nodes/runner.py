@@ -67,12 +67,22 @@ def run(make_node, args=None, threads: int = 1) -> int:
         pass
     finally:
         finishing.set()
+        _drain(executor)
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _drain(executor):
+    """Let a MultiThreadedExecutor's queued callbacks finish before anything is destroyed. rclpy 7.1.6's
+    Executor.shutdown sets its shutdown flag before it tests it, so it never waits for them: a callback still
+    queued ran after the executor's guard condition was destroyed and failed, printed at exit as "The
+    following exception was never retrieved: cannot use Destroyable because destruction was requested"."""
+    if isinstance(executor, MultiThreadedExecutor):
+        executor._executor.shutdown(wait=True)  # its thread pool (no public way to wait for it)
 
 
 def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
