@@ -10,18 +10,30 @@ import casadi as ca
 import numpy as np
 
 
+def require_dense_inputs(function: ca.Function):
+    """ValueError unless every input of ``function`` is dense (fixed buffers hold every element)."""
+    for i in range(function.n_in()):
+        if not function.sparsity_in(i).is_dense():
+            raise ValueError(f'{function.name()}: input {function.name_in(i)} must be dense')
+
+
+def densified(function: ca.Function) -> ca.Function:
+    """``function`` with dense outputs (generated code and buffers hold only structural nonzeros); itself if
+    they already are."""
+    if all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
+        return function
+    args = function.mx_in()
+    return ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args)])
+
+
 class Buffered:
     """``function`` (dense inputs) called on numpy arrays. dense False: each result is its output's nonzeros
     (nnz,) in CasADi's column-major order; True: each output densified, a (rows, cols) array. Results are
     copies; each thread has buffers of its own (no lock, so a forked child cannot inherit a held one)."""
 
     def __init__(self, function: ca.Function, dense: bool = False):
-        for i in range(function.n_in()):
-            if not function.sparsity_in(i).is_dense():
-                raise ValueError(f'{function.name()}: input {function.name_in(i)} must be dense')
-        if dense:
-            args = function.mx_in()
-            function = ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args)])
+        require_dense_inputs(function)
+        function = densified(function) if dense else function
         self.function = function
         self.shapes = [function.size_out(i) for i in range(function.n_out())] if dense else None
         self._local = threading.local()

@@ -14,16 +14,11 @@ import tempfile
 import casadi as ca
 import numpy as np
 
+from ..buffered import Buffered, densified, require_dense_inputs
 from ..solvers import writable_cache_dir
 
 FLAGS = ('-O2', '-shared', '-fPIC')
 IN_PLACE = 4096  # elements: a larger input costs more to copy than its address to take
-
-
-def _dense(function: ca.Function) -> ca.Function:
-    """``function`` with dense outputs (the generated code writes only structural nonzeros)."""
-    args = function.mx_in()
-    return ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args)])
 
 
 def _library(function: ca.Function):
@@ -54,17 +49,17 @@ class Compiled:
     copying a small array), except a column-major array of the input's shape and at least IN_PLACE
     elements, which is read in place (passed again, the same array costs nothing). Not re-entrant (one
     set of buffers and work arrays per instance).
-    jit False: CasADi's own evaluation (no compiler needed, slower per call; fresh outputs)."""
+    jit False: CasADi's own evaluation through its buffers (buffered.Buffered: no compiler needed, slower per
+    call; fresh outputs)."""
 
     def __init__(self, function: ca.Function, jit: bool = True):
-        for i in range(function.n_in()):
-            if not function.sparsity_in(i).is_dense():
-                raise ValueError(f'{function.name()}: input {i} must be dense')
-        self.function = _dense(function)
+        require_dense_inputs(function)
+        self.function = densified(function)
         self.shapes_in = [self.function.size_in(i) for i in range(function.n_in())]
         self.shapes_out = [self.function.size_out(i) for i in range(function.n_out())]
         self.jit = jit
         if not jit:
+            self._buffered = Buffered(self.function, dense=True)
             return
         lib = _library(self.function)
         name = function.name()
@@ -102,8 +97,7 @@ class Compiled:
 
     def __call__(self, *args):
         if not self.jit:
-            return [np.array(o).reshape(s) for o, s in zip(self.function.call([np.asarray(a, float) for a in args]),
-                                                            self.shapes_out)]
+            return self._buffered(*args)
         held = self._held
         for i, a in enumerate(args):
             if a is not held[i]:

@@ -1,5 +1,7 @@
 """What single and multiple shooting share: a piecewise-constant control and an integrator per interval,
 which is also how the solution is interpolated between knots."""
+from functools import lru_cache
+
 import casadi as ca
 
 from .. import integrators
@@ -22,7 +24,8 @@ class Shooting(Transcription):
         x, u, tau = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('tau')
         flow, _ = self.integrate(lambda x_, u_: (m.f(x_, u_), 0), x, u, tau, steps)
         self._flow = ca.Function('flow', [x, u, tau], [flow])
-        self._flows = {}  # n -> the flow mapped over n points, Buffered (the FLOWS lengths last used)
+        # n -> the flow mapped over n points, Buffered (the FLOWS lengths last used)
+        self._mapped = lru_cache(FLOWS)(lambda n: Buffered(self._flow.map(n), dense=True))
         super().__init__(ocp, N)
 
     def step(self, k, x, u, h):
@@ -31,8 +34,4 @@ class Shooting(Transcription):
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
-        flow = self._flows.pop(len(t), None) or Buffered(self._flow.map(len(t)), dense=True)
-        self._flows[len(t)] = flow  # the newest last
-        if len(self._flows) > FLOWS:
-            del self._flows[next(iter(self._flows))]
-        return flow(traj.x[k].T, traj.u[k].T, tau)[0].T, traj.u[k]
+        return self._mapped(len(t))(traj.x[k].T, traj.u[k].T, tau)[0].T, traj.u[k]
