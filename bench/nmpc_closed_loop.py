@@ -82,6 +82,9 @@ class Ours(Controller):
 
     def __init__(self, solver: str, options: dict = None, label: str = ''):
         self.p = node_params(solver)
+        # stepped once per interval here, as every controller in this benchmark: the loop prepares each next step
+        # for one interval later (at the node's configured rate, 50 Hz, it would prepare for a state 0.02 s on)
+        self.p['rate'] = 1.0 / self.p['dt']
         self.p['solver_options'].update(options or {})
         self.name = f'ours {solver}{label}'
         self.phases = []
