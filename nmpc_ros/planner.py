@@ -11,6 +11,7 @@ from . import config, ddp, flatness, problems, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
 from .ddp import planning as ddp_planning
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
+from .solver_process import SolveAbandoned, SolverProcess
 from .solvers import OCPSolver
 from .trajectory import Trajectory
 
@@ -25,6 +26,8 @@ SCHEMA = problems.PROBLEM_SCHEMA + ddp_planning.SCHEMA + flatness.SCHEMA + [
     Param('time_bounds', 'floats', [], '[T_min, T_max] [s] allowed for a free final time ([] = fixed time only)'),
     Param('start', 'floats', None, 'default initial state, state order'),
     Param('goal', 'floats', None, 'default final state, state order (.nan = free component)', nan_ok=True),
+    Param('solve_timeout', 'float', 30.0, 'a fatrop solve not answered within this many s is abandoned (its '
+          'process killed) and answered with success false', positive),
     Param('trajectory_samples', 'int', 0, 'points of a plan published on ~/trajectory by planner_node, resampled '
           "through the method's interpolation (0 = the knots)", non_negative),
 ]
@@ -101,7 +104,9 @@ class Planner:
         return v
 
     def solver_for(self, method: str, knots: int, free_time: bool) -> OCPSolver:
-        """The cached solver for this problem structure (built on first use, ~0.1 s)."""
+        """The cached solver for this problem structure (built on first use, ~0.1 s). fatrop gets
+        Hermite-Simpson in its stage-wise form and solves in a child process, abandoned after
+        ``solve_timeout`` s (fatrop can loop for ever: see solver_process)."""
         key = (method, knots, free_time)
         if key not in self._solvers:
             p = self.p
@@ -110,10 +115,14 @@ class Planner:
             if method in ddp.METHODS:
                 self._solvers[key] = ddp_planning.solver(ocp, p, method, knots)
                 return self._solvers[key]
+            fatrop = p['solver'] == 'fatrop'
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
-                                      degree=p['radau_degree'])
-            self._solvers[key] = OCPSolver(tr, p['solver'], problems.solver_options(p),
-                                           progress=p['solver'] in SOLVERS_WITH_PROGRESS)
+                                      degree=p['radau_degree'], stagewise=fatrop)
+            solver = OCPSolver(tr, p['solver'], problems.solver_options(p),
+                               progress=p['solver'] in SOLVERS_WITH_PROGRESS)
+            if fatrop:
+                solver.solver = SolverProcess(solver.solver, p['solve_timeout'])
+            self._solvers[key] = solver
         return self._solvers[key]
 
     def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0,
@@ -156,10 +165,14 @@ class Planner:
         except ValueError as e:
             raise PlanRequestError(str(e)) from e
         T_guess = float(np.mean(p['time_bounds'])) if free else horizon
-        traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
-                            goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
-                            guess=self._guess(start, goal, T_guess, solver.transcription.ocp),
-                            **({'listener': listener} if getattr(solver, 'progress', None) else {}))
+        guess = self._guess(start, goal, T_guess, solver.transcription.ocp)
+        try:
+            traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
+                                goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
+                                guess=guess, **({'listener': listener} if getattr(solver, 'progress', None) else {}))
+        except SolveAbandoned as e:
+            return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
+                        False, f'{p["solver"]}: {e}')
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '
@@ -189,3 +202,12 @@ class Planner:
         lo, hi = ocp.u_lb, ocp.u_ub
         u_mid = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, 0.0)
         return [0.0, T], np.vstack([start, end]), np.vstack([u_mid, u_mid]), T
+
+
+def _unsolved(tr, guess, status: str, seconds: float) -> Trajectory:
+    """The initial guess ``guess`` (t, x, u, T) at the knots of ``tr``, as the trajectory of a solve that
+    did not answer (success False, no cost)."""
+    w = tr.initial_guess(*guess)
+    v = tr.read(w, tr.parameters(guess[1][0], guess[3], np.zeros(tr.ocp.nr)))
+    return Trajectory(t=np.linspace(0.0, guess[3], tr.N + 1), x=v['X'], u=v['U'], success=False, status=status,
+                      solve_time=seconds, transcription=tr, w=w)

@@ -1,8 +1,9 @@
 """NLP solvers behind one call: build a CasADi nlpsol for a transcription once, solve it many times.
 
 Backends: ipopt (interior point, default), fatrop (structure-exploiting interior point; multiple
-shooting only) and sqpmethod (SQP with the qrqp QP solver; one iteration per solve gives a
-real-time-iteration scheme). Options come from configuration and are merged over quiet defaults.
+shooting, or a transcription that states its stage ``structure``: stage-wise Hermite-Simpson) and
+sqpmethod (SQP with the qrqp QP solver; one iteration per solve gives a real-time-iteration scheme).
+Options come from configuration and are merged over quiet defaults.
 
 With the option ``jit: true`` CasADi compiles the NLP's functions to machine code (several times faster
 to evaluate, but tens of seconds to compile). Such solvers are cached: saved with the compiled code
@@ -55,11 +56,16 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
     its iteration_callback (progress.Progress; not with jit)."""
     if solver not in DEFAULTS:
         raise ValueError(f'unknown solver {solver!r}; known: {", ".join(SOLVERS)}')
-    if solver == 'fatrop' and not (isinstance(transcription, MultipleShooting) and not transcription.ocp.free_time):
-        raise ValueError('fatrop needs the stage structure of multiple_shooting with a fixed final time')
+    structure = transcription.structure
+    if solver == 'fatrop' and structure is None and not (isinstance(transcription, MultipleShooting)
+                                                         and not transcription.ocp.free_time):
+        raise ValueError('fatrop needs the stage structure of multiple_shooting or stage-wise hermite_simpson, '
+                         'with a fixed final time')
     opts = merge(DEFAULTS[solver], options or {})
     if solver == 'fatrop':
         opts['equality'] = transcription.equality
+        if structure is not None:
+            opts.update(structure_detection='manual', **structure)
     name = f'{transcription.name}_{solver}'
     if opts.get('jit'):
         if callback is not None:

@@ -105,6 +105,38 @@ def test_fatrop_with_a_collocation_method_is_refused():
         planner_for('cartpole', solver='fatrop').plan(method='trapezoidal', knots=10)
 
 
+@pytest.mark.parametrize('robot', ['cartpole', 'pendulum', 'acrobot', 'quadrotor'])
+def test_fatrop_on_hermite_simpson_finds_the_ipopt_optimum_of_every_fixed_time_plan(robot):
+    """fatrop solves the stage-wise form of Hermite-Simpson; ipopt the separated form (the default)."""
+    reference = planner_for(robot).plan().trajectory
+    plan = planner_for(robot, solver='fatrop').plan()
+    assert plan.success, plan.message
+    assert plan.trajectory.cost == pytest.approx(reference.cost, rel=1e-6)
+    assert np.allclose(plan.trajectory.x, reference.x, atol=1e-4)
+    assert np.allclose(plan.trajectory.raw['Xm'], reference.raw['Xm'], atol=1e-4)
+
+
+def test_fatrop_leaves_a_free_goal_component_free(cartpole_planner):
+    """A NaN goal component: that terminal row is unbounded, which fatrop skips (decided per solve)."""
+    reference = cartpole_planner.plan(goal=[np.nan, np.pi, 0, 0], knots=30).trajectory
+    plan = planner_for('cartpole', solver='fatrop').plan(goal=[np.nan, np.pi, 0, 0], knots=30)
+    assert plan.success and plan.trajectory.cost == pytest.approx(reference.cost, rel=1e-6)
+
+
+def test_fatrop_with_a_free_final_time_is_refused():
+    with pytest.raises(planner.PlanRequestError, match='needs a fixed final time'):
+        planner_for('lander', solver='fatrop').plan()
+
+
+def test_a_fatrop_solve_not_answered_within_solve_timeout_is_abandoned():
+    pl = planner_for('cartpole', solver='fatrop', solve_timeout=1e-4)  # no child answers that fast
+    plan = pl.plan(knots=20)
+    assert not plan.success and 'fatrop: no answer within 0.0001 s: solve abandoned' in plan.message
+    assert np.all(np.isfinite(plan.trajectory.x)) and np.all(np.isfinite(plan.trajectory.u))
+    pl.solver_for('hermite_simpson', 20, False).solver.deadline = 30.0  # the next solve: a new child
+    assert pl.plan(knots=20).success
+
+
 def test_goal_components_can_be_left_free(cartpole_planner):
     plan = cartpole_planner.plan(goal=[np.nan, np.pi, 0, 0], knots=30)
     assert plan.success and plan.trajectory.cost < cartpole_planner.plan(knots=30).trajectory.cost

@@ -9,6 +9,7 @@ from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory
 
+from nmpc_ros import config, launch_args
 from nmpc_ros.nodes.messages import trajectory_arrays
 from rosproc import CARTPOLE_YAML, cli, node_argv, run, running
 
@@ -74,10 +75,13 @@ def test_malformed_requests_get_success_false_and_the_node_stays_up(ros, planner
 
 
 def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planner_proc):
-    with ros.record(DiagnosticArray, '/diagnostics') as diags:
+    def ours(msg):  # (published just after the answer: an earlier answer's report may still come)
+        return 'N = 20' in msg.status[0].message
+
+    with ros.record(DiagnosticArray, '/diagnostics', where=ours) as diags:
         assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=20), timeout=30.0).success
         ros.spin_until(lambda: diags, 5.0)
-    assert diags and diags[-1][1].status[0].level == b'\x00' and 'N = 20' in diags[-1][1].status[0].message
+    assert diags and diags[-1][1].status[0].level == b'\x00'
     latched = []  # a subscriber that arrives after the plan still gets it
     sub = ros.node.create_subscription(JointTrajectory, '/planner_node/trajectory', latched.append,
                                        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -94,6 +98,20 @@ def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
     res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0)
     assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
     assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize('solve_timeout, answer', [(30.0, 'cost 58.8076'), (1e-4, 'fatrop: no answer within')])
+def test_fatrop_plans_in_a_bounded_child_of_the_node(ros, solve_timeout, answer):
+    """solver fatrop: the stage-wise Hermite-Simpson solved in a child process that the service's thread
+    forks; a solve not answered within solve_timeout is answered success false, and the node stays up."""
+    values = dict(config.node_values(CARTPOLE_YAML, 'planner_node'), solver='fatrop', solve_timeout=solve_timeout)
+    argv = node_argv('planner_node', launch_args.node_file('/fatrop/planner_node', values), None, '-r', '__ns:=/fatrop')
+    with running(argv) as p:
+        p.wait_for_output('planning for cartpole', timeout=30.0)
+        for _ in range(2):
+            res = ros.call(PlanTrajectory, '/fatrop' + SERVICE, request(), timeout=60.0)
+            assert res.success == (solve_timeout > 1) and answer in res.message, res.message
+            assert p.proc.poll() is None
 
 
 def seconds_of(duration):

@@ -1,4 +1,5 @@
 """The solver layer: option merging, the fatrop structure check, and the cache of JIT-compiled solvers."""
+import dataclasses
 import os
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import pytest
 
 from cases import block_move
 from nmpc_ros import solvers, transcription
+from nmpc_ros.ocp import PathConstraint
 from nmpc_ros.solvers import OCPSolver, merge
 
 
@@ -21,12 +23,34 @@ def test_merge_is_recursive_and_leaves_its_inputs_alone():
     assert base['ipopt']['max_iter'] == 10
 
 
-def test_unknown_solver_and_fatrop_outside_multiple_shooting_are_refused():
+def test_unknown_solver_and_fatrop_without_a_stage_structure_are_refused():
     ocp, _, _ = block_move()
     with pytest.raises(ValueError, match="unknown solver 'snopt'"):
         OCPSolver(transcription.create('trapezoidal', ocp, 5), 'snopt')
-    with pytest.raises(ValueError, match='fatrop needs'):
-        OCPSolver(transcription.create('hermite_simpson', ocp, 5), 'fatrop')
+    for method in ('trapezoidal', 'hermite_simpson', 'radau'):  # hermite_simpson: only its stage-wise form
+        with pytest.raises(ValueError, match='fatrop needs'):
+            OCPSolver(transcription.create(method, ocp, 5), 'fatrop')
+
+
+@pytest.mark.parametrize('solver', ['ipopt', 'fatrop'])
+def test_stagewise_hermite_simpson_has_the_optimum_of_the_separated_form(solver):
+    """The block move with its speed bounded (|v| <= 1.3: active at the knots and the midpoints, which the
+    stage-wise form bounds by constraint rows) and a path constraint on u (|u| <= 5.5, active)."""
+    ocp, case, _ = block_move()
+    ocp = dataclasses.replace(ocp, x_ub=np.array([np.inf, 1.3]),
+                              path=[PathConstraint(lambda x, u: u[0], np.array([-5.5]), np.array([5.5]))])
+    args = dict(T=case['T'], goal_lb=case['goal'], goal_ub=case['goal'],
+                guess=([0.0, 1.0], np.array([case['x0'], case['goal']]), np.ones((2, 1)), 1.0))
+    separated = OCPSolver(transcription.create('hermite_simpson', ocp, 20)).solve(case['x0'], **args)
+    stagewise = OCPSolver(transcription.create('hermite_simpson', ocp, 20, stagewise=True), solver)
+    sol = stagewise.solve(case['x0'], **args)
+    assert separated.success and sol.success, sol.status
+    assert np.max(sol.x[:, 1]) == pytest.approx(1.3, abs=1e-6)
+    assert np.max(sol.raw['Xm'][1]) == pytest.approx(1.3, abs=1e-6)
+    assert np.max(np.abs(sol.u)) == pytest.approx(5.5, abs=1e-6)
+    assert sol.cost == pytest.approx(separated.cost, rel=1e-8)
+    assert np.allclose(sol.x, separated.x, atol=1e-6) and np.allclose(sol.u, separated.u, atol=1e-5)
+    assert np.allclose(sol.sample(np.linspace(0, 1, 41))[0], separated.sample(np.linspace(0, 1, 41))[0], atol=1e-6)
 
 
 def test_jit_solvers_are_compiled_once_then_loaded_from_the_cache(tmp_path, monkeypatch):

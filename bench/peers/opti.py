@@ -1,5 +1,6 @@
 """The swing-up the way a course writes it: casadi.Opti (MX), one variable per knot and midpoint, one
-``subject_to`` per interval constraint and per bound, ipopt with its default options (printing off)."""
+``subject_to`` per interval constraint and per bound, ipopt with its default options (printing off);
+optionally with ``expand=True`` (the MX graph expanded to SX before ipopt is built, a one-word change)."""
 import casadi as ca
 
 from .common import Case, Problem, Result, dynamics, straight_line
@@ -7,7 +8,7 @@ from .common import Case, Problem, Result, dynamics, straight_line
 METHODS = ('trapezoidal', 'hermite_simpson')
 
 
-def declare(p: Problem, method: str, N: int) -> ca.Opti:
+def declare(p: Problem, method: str, N: int, expand: bool = False) -> ca.Opti:
     """A fresh Opti holding the transcribed problem and the straight-line guess (not yet solved)."""
     opti = ca.Opti()
     h = p.T / N
@@ -17,7 +18,7 @@ def declare(p: Problem, method: str, N: int) -> ca.Opti:
     opti.subject_to(X[N] == p.goal)
     interval = trapezoidal if method == 'trapezoidal' else hermite_simpson
     opti.minimize(sum(interval(opti, p, X, U, k, h, N) for k in range(N)))
-    opti.solver('ipopt', {'print_time': False}, {'print_level': 0, 'sb': 'yes'})
+    opti.solver('ipopt', {'print_time': False, 'expand': expand}, {'print_level': 0, 'sb': 'yes'})
     return opti
 
 
@@ -66,20 +67,19 @@ class OptiCase(Case):
     same guess each time, Opti does not warm-start by itself), and a fresh Opti declared and solved per
     sample, as a script run from the top (``build_solve``)."""
 
-    impl = 'opti'
-
-    def __init__(self, problem: Problem, method: str, N: int):
+    def __init__(self, problem: Problem, method: str, N: int, expand: bool = False):
         super().__init__(method, N)
-        self.problem = problem
+        self.problem, self.expand = problem, expand
+        self.impl = 'opti+expand' if expand else 'opti'
 
     def build(self):
-        self.opti = self.time('declare', declare, self.problem, self.method, self.N)
+        self.opti = self.time('declare', declare, self.problem, self.method, self.N, self.expand)
         self.build_s = self.median('declare')
         self.first = self.time('first_solve', self.opti.solve)
 
     def sample(self):
         self.sol = self.time('solve', self.opti.solve)
-        self.time('build_solve', lambda: declare(self.problem, self.method, self.N).solve())
+        self.time('build_solve', lambda: declare(self.problem, self.method, self.N, self.expand).solve())
 
     def result(self) -> Result:
         sol = self.sol
@@ -89,5 +89,7 @@ class OptiCase(Case):
                       bool(sol.stats()['success']), iterations(sol), self.median('build_solve'), note=note)
 
 
-def cases(problem: Problem, knots) -> list:
-    return [OptiCase(problem, m, N) for m in METHODS for N in knots]
+def cases(problem: Problem, knots, methods=METHODS) -> list:
+    """Both variants (plain, expand) of every method in ``methods`` that this peer has, at every N."""
+    return [OptiCase(problem, m, N, expand) for expand in (False, True) for m in METHODS if m in methods
+            for N in knots]

@@ -9,13 +9,17 @@ outcome goes to /diagnostics. Requests are solved one at a time, in arrival orde
 during a solve waits for it to finish. Each waiting request holds an executor thread, so at most
 MAX_WAITING wait and a further one is refused at once ("planner busy"); one thread beyond the solve and
 the waiting ones stays free, so a solve never blocks the node's other callbacks (parameters, graph
-queries, cancel requests).
+queries, cancel requests). After a service call the display trajectory and the diagnostics are published
+by a thread of their own, REPORT_DELAY_S after the answer: the resampled display trajectory takes
+milliseconds to build, which are then neither on the caller's round trip nor contending for the GIL while
+the answer goes out.
 
 Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
 action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
 """
 import contextlib
 import os
+import queue
 import threading
 import time
 import traceback
@@ -35,6 +39,7 @@ from .runner import main_for
 
 SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
 MAX_WAITING = 4   # requests (service calls and action goals) that may wait behind the running solve
+REPORT_DELAY_S = 0.005   # [s] from a service's answer to its plan's ~/trajectory and /diagnostics
 
 
 class Busy(Exception):
@@ -50,6 +55,9 @@ class PlannerNode(ConfiguredNode):
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.turns, self.turns_lock = deque(), threading.Lock()   # an Event per request: the solving one first
+        self.reports = queue.SimpleQueue()   # (due time [s, monotonic], publish) in answer order; None: stop
+        self.reporter = threading.Thread(target=self._publish_reports, name='planner_reports', daemon=True)
+        self.reporter.start()
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
@@ -59,7 +67,18 @@ class PlannerNode(ConfiguredNode):
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
 
     def on_plan(self, req, res):
-        return self._plan(req, res)
+        res, publish = self._plan(req, res)
+        self.reports.put((time.monotonic() + REPORT_DELAY_S, publish))
+        return res
+
+    def _publish_reports(self):
+        while (report := self.reports.get()) is not None:
+            due, publish = report
+            time.sleep(max(0.0, due - time.monotonic()))
+            try:
+                publish()
+            except Exception:  # a report that fails must not stop the ones after it
+                self.get_logger().error(traceback.format_exc())
 
     def on_goal(self, goal):
         """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
@@ -69,7 +88,8 @@ class PlannerNode(ConfiguredNode):
                 iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
             return goal.is_cancel_requested
 
-        res = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
+        res, publish = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
+        publish()
         if goal.is_cancel_requested:
             res.success, res.message = False, f'cancelled after {res.iterations} iterations'
             goal.canceled()
@@ -80,7 +100,8 @@ class PlannerNode(ConfiguredNode):
         return res
 
     def _plan(self, req, res, listener=None):
-        """Fill ``res`` (the service response or the action result: same fields) for request ``req``."""
+        """Fill ``res`` (the service response or the action result: same fields) for request ``req``;
+        returns it and the publishing of its display trajectory and diagnostics, to be called."""
         res.robot = self.p['robot']
         joints = self.planner.model.joint_names
         try:
@@ -103,13 +124,15 @@ class PlannerNode(ConfiguredNode):
         if plan.dense is not None:
             res.dense_trajectory = trajectory_msg(joints, *plan.dense)
         res.cost, res.solve_time, res.iterations = float(tr.cost), float(tr.solve_time), int(tr.iterations)
-        if plan.success:
-            published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
-            self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
-        self._report('OK' if plan.success else 'ERROR', plan.message,
-                     {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
-                      'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
-        return res
+
+        def publish():
+            if plan.success:
+                published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
+                self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
+            self._report('OK' if plan.success else 'ERROR', plan.message,
+                         {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
+                          'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
+        return res, publish
 
     @contextlib.contextmanager
     def _turn(self):
@@ -134,8 +157,7 @@ class PlannerNode(ConfiguredNode):
     def _refuse(self, res, message):
         self.get_logger().warn(message)
         res.success, res.message = False, message
-        self._report('ERROR', message, {})
-        return res
+        return res, lambda: self._report('ERROR', message, {})
 
     def _report(self, level, message, values):
         self.diag_pub.publish(diagnostics(self.status_name('plan_trajectory'), level, message, values,
@@ -143,7 +165,10 @@ class PlannerNode(ConfiguredNode):
 
 
     def close(self):
-        """The action server first: destroyed with the node, its pending futures complain at exit."""
+        """The reports still due, then the action server: destroyed with the node, its pending futures
+        complain at exit."""
+        self.reports.put(None)
+        self.reporter.join(timeout=1.0)
         self.action.destroy()
 
 

@@ -9,8 +9,10 @@ from .trapezoidal import Trapezoidal
 METHODS = {c.name: c for c in (SingleShooting, MultipleShooting, Trapezoidal, HermiteSimpson, Radau)}
 
 
-def create(method: str, ocp, N: int, integrator: str = 'rk4', steps: int = 1, degree: int = 3) -> Transcription:
-    """Transcribe ``ocp`` on N intervals with ``method``; shooting methods use integrator/steps, radau degree."""
+def create(method: str, ocp, N: int, integrator: str = 'rk4', steps: int = 1, degree: int = 3,
+           stagewise: bool = False) -> Transcription:
+    """Transcribe ``ocp`` on N intervals with ``method``; shooting methods use integrator/steps, radau degree,
+    hermite_simpson ``stagewise`` (its form for fatrop)."""
     if method not in METHODS:
         raise ValueError(f'unknown method {method!r}; known: {", ".join(METHODS)}')
     cls = METHODS[method]
@@ -18,6 +20,8 @@ def create(method: str, ocp, N: int, integrator: str = 'rk4', steps: int = 1, de
         return cls(ocp, N, integrator=integrator, steps=steps)
     if cls is Radau:
         return cls(ocp, N, degree=degree)
+    if cls is HermiteSimpson:
+        return cls(ocp, N, stagewise=stagewise)
     return cls(ocp, N)
 
 

@@ -68,10 +68,13 @@ class Transcription:
     ``ubg`` and per-row ``equality`` flags. p = [x0 (nx); T (1, ignored when T is free); r_0..r_N; the
     OCP's cost weights (if it has ocp.Weights)].
     Variables and constraints are laid out stage by stage (x_0, u_0, ..., x_N), as structure-exploiting
-    solvers (fatrop) need.
+    solvers (fatrop) need. ``structure``: fatrop's manual stage structure {'N', 'nx', 'nu', 'ng'} (per
+    stage: states, controls, constraint rows after the rows of the dynamics into the next stage) for a
+    layout its automatic detection cannot read; None: none, or the detection reads it (multiple shooting).
     """
 
     name = ''
+    structure = None
 
     def __init__(self, ocp: OCP, N: int):
         if N < 1:
@@ -111,8 +114,7 @@ class Transcription:
     # -- building blocks for subclasses -------------------------------------------------------------
     def _new(self, kind, s, n, lb, ub) -> ca.SX:
         sym = ca.SX.sym(f'{kind}{len(self._vars)}', n)
-        self._vars.append(Var(kind, s, sym, np.broadcast_to(lb, (n,)).astype(float),
-                              np.broadcast_to(ub, (n,)).astype(float)))
+        self._vars.append(Var(kind, s, sym, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float)))
         return sym
 
     def state(self, s) -> ca.SX:
@@ -127,8 +129,7 @@ class Transcription:
 
     def _add_g(self, expr, lb, ub, s):
         n = expr.numel()
-        self._g.append(Con(expr, np.broadcast_to(lb, (n,)).astype(float), np.broadcast_to(ub, (n,)).astype(float),
-                           s))
+        self._g.append(Con(expr, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float), s))
 
     def equal(self, expr, s):
         """Constraint expr = 0, belonging to time s·T."""
@@ -143,14 +144,17 @@ class Transcription:
     def stage(self, x, u, s):
         """Constraints at a knot: path constraints, and the state bounds when x is an expression of the
         decision variables (single shooting). Call knot by knot, before the defects leading on."""
-        hard = self.ocp.state_bound_penalty == 0
-        if hard and x is not self.p_x0 and not any(v.sym is x for v in self._vars):
-            lo, hi = self.ocp.x_lb, self.ocp.x_ub
-            rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
-            if rows.size:
-                self._add_g(x[rows.tolist()], lo[rows], hi[rows], s)
+        if x is not self.p_x0 and not any(v.sym is x for v in self._vars):
+            self.state_bounds(x, s)
         for c in self.ocp.path:
             self._add_g(ca.vertcat(c.fn(x, u)), c.lb, c.ub, s)
+
+    def state_bounds(self, x, s):
+        """The (hard) state bounds on an expression x of the decision variables, as constraint rows."""
+        lo, hi = self.ocp.x_lb, self.ocp.x_ub
+        rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
+        if self.ocp.state_bound_penalty == 0 and rows.size:
+            self._add_g(x[rows.tolist()], lo[rows], hi[rows], s)
 
     def f(self, x, u):
         return self.ocp.model.f(x, u)

@@ -4,10 +4,21 @@ at interval midpoints (x_m, u_m), with
     x_{k+1} - x_k = h/6 (f_k + 4 f_m + f_{k+1})             (Simpson quadrature of the dynamics)
 and the running cost by Simpson's rule.
 
+Stage-wise form (``stagewise=True``, for fatrop, whose dynamics must be explicit, x_{k+1} = F(stage k)):
+the Simpson defect is implicit in x_{k+1} (through f_{k+1}) and the control is continuous across knots,
+so the form above does not fit. Lifted, it does: stage k's state is (x_k, u_k), its controls u_m and
+z_k, a copy of (x_{k+1}, u_{k+1}); the dynamics are (x_{k+1}, u_{k+1}) = z_k. The midpoint state is
+eliminated (compressed form: x_m is the interpolant above, written with z_k; its state bounds become
+inequality rows), so the Simpson defect and the interval's cost belong to stage k alone. Same optimum as
+the separated form; per interval nx + nu more variables and equalities, nx fewer of each for x_m. (x_m
+kept as a stage control also fits, but fatrop then stalled on the quadrotor's flip.) ``structure`` gives
+fatrop that layout.
+
 Interpolation: state cubic (Hermite through x_k with slopes f_k, f_m, f_{k+1}), control quadratic
 through u_k, u_m, u_{k+1}.
 """
 import casadi as ca
+import numpy as np
 
 from .base import Transcription
 
@@ -15,26 +26,61 @@ from .base import Transcription
 class HermiteSimpson(Transcription):
     name = 'hermite_simpson'
 
+    def __init__(self, ocp, N, stagewise: bool = False):
+        if stagewise and ocp.free_time:
+            raise ValueError('hermite_simpson: the stage-wise form (fatrop) needs a fixed final time (a free T '
+                             'would couple every stage)')
+        self.stagewise = stagewise
+        self._ng = []  # per stage: constraint rows after the dynamics rows
+        super().__init__(ocp, N)
+        if stagewise:
+            nx, nu = ocp.model.nx, ocp.model.nu
+            last = self.lbg.size - sum(self._ng) - N * (nx + nu)  # the final knot's: path, goal
+            self.structure = {'N': N, 'nx': [nx + nu] * (N + 1), 'nu': [nx + 2 * nu] * N + [0],
+                              'ng': self._ng + [last]}
+
     def _transcribe(self, h):
-        N = self.N
-        x = self.state(0.0)
-        self.initial_state(x)
-        u = self.control(0.0)
+        N, m = self.N, self.ocp.model
+        x, u = self.state(0.0), self.control(0.0)
         X, U, Xm, Um = [x], [u], [], []
+        f1 = self.f(x, u)  # f_0
         for k in range(N):
+            sm, s1 = (k + 0.5) / N, (k + 1) / N
+            if self.stagewise:
+                um = self.control(sm)
+                z_x, z_u = self._new('x', s1, m.nx, -np.inf, np.inf), self._new('u', s1, m.nu, -np.inf, np.inf)
+            else:
+                xm, um = self.state(sm), self.control(sm)
+            x1, u1 = self.state(s1), self.control(s1)
+            if self.stagewise:
+                self.equal(ca.vertcat(x1 - z_x, u1 - z_u), s1)  # fatrop: the dynamics rows come first
+            else:
+                z_x, z_u = x1, u1
+            rows = self._rows()
+            if k == 0:
+                self.initial_state(x)
             self.stage(x, u, k / N)
-            xm, um = self.state((k + 0.5) / N), self.control((k + 0.5) / N)
-            x1, u1 = self.state((k + 1) / N), self.control((k + 1) / N)
-            f0, fm, f1 = self.f(x, u), self.f(xm, um), self.f(x1, u1)
-            self.equal(xm - (x + x1) / 2 - h / 8 * (f0 - f1), (k + 0.5) / N)
-            self.equal(x1 - x - h / 6 * (f0 + 4 * fm + f1), (k + 1) / N)
-            self.J += h / 6 * (self.L(x, u, k) + 4 * self.L(xm, um, k) + self.L(x1, u1, k))
+            f0 = self.f(x, u) if self.stagewise and k else f1  # separated: f_k is interval k-1's f_{k+1}
+            f1 = self.f(z_x, z_u)
+            interpolant = (x + z_x) / 2 + h / 8 * (f0 - f1)
+            if self.stagewise:
+                xm = interpolant
+                self.state_bounds(xm, sm)
+            else:
+                self.equal(xm - interpolant, sm)
+            fm = self.f(xm, um)
+            self.equal(z_x - x - h / 6 * (f0 + 4 * fm + f1), s1)
+            self.J += h / 6 * (self.L(x, u, k) + 4 * self.L(xm, um, k) + self.L(z_x, z_u, k))
+            self._ng.append(self._rows() - rows)
             Xm.append(xm)
             Um.append(um)
             x, u = x1, u1
             X.append(x)
             U.append(u)
         return X, U, {'Xm': ca.horzcat(*Xm), 'Um': ca.horzcat(*Um)}
+
+    def _rows(self) -> int:
+        return sum(c.lb.size for c in self._g)
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)

@@ -15,10 +15,12 @@ class Trapezoidal(Transcription):
         self.initial_state(x)
         u = self.control(0.0)
         X, U = [x], [u]
+        f1 = self.f(x, u)
         for k in range(self.N):
             self.stage(x, u, k / self.N)
             x1, u1 = self.state((k + 1) / self.N), self.control((k + 1) / self.N)
-            self.equal(x1 - x - h / 2 * (self.f(x, u) + self.f(x1, u1)), (k + 1) / self.N)
+            f0, f1 = f1, self.f(x1, u1)  # f_k once, for both intervals it ends and starts
+            self.equal(x1 - x - h / 2 * (f0 + f1), (k + 1) / self.N)
             self.J += h / 2 * (self.L(x, u, k) + self.L(x1, u1, k))
             x, u = x1, u1
             X.append(x)

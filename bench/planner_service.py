@@ -1,0 +1,96 @@
+"""Benchmark (issue 13, target 4): a plan request's service round trip against its solve time. planner_node
+(config/cartpole.yaml's problem: Hermite-Simpson, N = 50) runs as a real process over DDS (loopback, a
+private ROS domain), once per solver; this process calls ~/plan_trajectory with the empty request (the
+configured problem) R times, one at a time, and reports the median and p95 of the round trip (call to
+response, this process's clock), of the response's solve_time and of their difference: what a request
+costs beyond its solve (DDS both ways, the request's checks, the response's and the displayed trajectory's
+messages). The first request, which builds the solver, is reported apart.
+
+    python bench/planner_service.py [--requests R] [--solvers ipopt fatrop]
+"""
+import argparse
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench import nmpc_node_rate as rate  # noqa: E402  (claims a private ROS domain on import)
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from nmpc_interfaces.srv import PlanTrajectory  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from nmpc_ros.cli.processes import node_argv  # noqa: E402
+from nmpc_ros.config import robot_file  # noqa: E402
+
+SERVICE = '/planner_node/plan_trajectory'
+TARGET_S = 2e-3  # round trip above the solve time (issue 13, target 4)
+
+
+def call(executor, client, timeout: float = 60.0):
+    """(response, round trip [s]) of one empty request."""
+    t0 = time.perf_counter()
+    future = client.call_async(PlanTrajectory.Request())
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
+    elapsed = time.perf_counter() - t0
+    if not future.done():
+        raise SystemExit(f'bench: no answer from {SERVICE} within {timeout} s')
+    return future.result(), elapsed
+
+
+def measure(solver: str, requests: int, executor, node) -> dict:
+    """Start planner_node with ``solver``, time its requests, stop it (by PID)."""
+    proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
+    client = node.create_client(PlanTrajectory, SERVICE)
+    try:
+        if not rate.spin_until(executor, [proc], client.service_is_ready, rate.START_TIMEOUT_S):
+            raise SystemExit('bench: planner_node did not come up:\n' + '\n'.join(proc.lines[-20:]))
+        first, first_s = call(executor, client)
+        runs = [call(executor, client) for _ in range(requests)]
+    finally:
+        node.destroy_client(client)
+        rate.stop_nodes([proc])
+    if not first.success or not all(r.success for r, _ in runs):
+        raise SystemExit(f'bench: a {solver} plan failed: {first.message}')
+    trip = np.array([s for _, s in runs])
+    solve = np.array([r.solve_time for r, _ in runs])
+    return {'first': (first_s, first.solve_time), 'trip': trip, 'solve': solve, 'over': trip - solve,
+            'cost': first.cost, 'iterations': first.iterations}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--requests', type=int, default=20, help='timed requests per solver (after the first)')
+    ap.add_argument('--solvers', nargs='+', default=['ipopt', 'fatrop'], choices=['ipopt', 'fatrop', 'sqpmethod'])
+    args = ap.parse_args()
+    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; load '
+          f'average {os.getloadavg()[0]:.2f})')
+    rclpy.init()
+    node = rclpy.create_node('planner_service_bench')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        results = {s: measure(s, args.requests, executor, node) for s in args.solvers}
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f'\n{"solver":8} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
+          f'{"p95":>6} {"over p50":>9} {"p95":>6}  [ms]  cost, iterations')
+    for s, r in results.items():
+        p = {k: (1e3 * np.median(r[k]), 1e3 * np.percentile(r[k], 95)) for k in ('trip', 'solve', 'over')}
+        print(f'{s:8} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
+              f'{p["solve"][0]:10.2f} {p["solve"][1]:6.2f} {p["over"][0]:9.2f} {p["over"][1]:6.2f}        '
+              f'{r["cost"]:.6f}, {r["iterations"]}')
+        met = np.median(r['over']) <= TARGET_S
+        print(f'         round trip above the solve, median: target <= {1e3 * TARGET_S:g} ms: '
+              f'{"met" if met else "NOT met"}')
+    print(f'load average at the end {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
+
+
+if __name__ == '__main__':
+    main()
