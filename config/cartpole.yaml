@@ -52,7 +52,7 @@ nmpc_node:
       ipopt:
         ipopt:
           max_iter: 100
-      rti_split:           # its Hessian, Jacobian and constraint functions compiled likewise (control/rti.py)
+      rti_split:           # its preparation and recovery functions compiled likewise (control/rti.py)
         jit: true
         compiler: shell
         jit_options:

@@ -119,7 +119,21 @@ def intact(path: Path) -> bool:
 
 
 def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
-    """The jit-compiled nlpsol for ``nlp`` and ``opts``: from the cache, or compiled now and cached.
+    """The jit-compiled nlpsol for ``nlp`` and ``opts``: from the cache, or compiled now and cached (see cached)."""
+    signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
+    return cached(name, signature, opts, f'{name} with {solver}', lambda o: ca.nlpsol(name, solver, nlp, o))
+
+
+def compiled_function(name: str, inputs: list, outputs: list, opts: dict) -> ca.Function:
+    """The SX Function ``name`` of ``inputs`` -> ``outputs`` jit-compiled with ``opts`` (jit, compiler,
+    jit_options: CasADi Function options), cached like an nlpsol (see cached)."""
+    signature = ca.Function(name, inputs, outputs).serialize()
+    return cached(name, signature, opts, name, lambda o: ca.Function(name, inputs, outputs, o))
+
+
+def cached(name: str, signature: str, opts: dict, what: str, build) -> ca.Function:
+    """``build(options)`` (a CasADi Function compiled with ``opts`` and what caching adds) from the cache entry
+    keyed by ``signature`` (the serialized problem), ``opts`` and the CasADi version, or built now and cached.
 
     A compile is announced on stderr with its progress, holds a lock on the entry (a second process
     building the same entry waits, then loads it) and is atomic: the generated source goes to a private
@@ -127,7 +141,6 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
     compile leaves nothing that is used), and the entry appears by a rename only when complete. Loading
     unpacks the compiled library into that folder.
     """
-    signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
     key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
     path = writable_cache_dir() / f'{name}_{key[:20]}.casadi'
     with open(path.with_suffix('.lock'), 'w') as lock:
@@ -137,7 +150,7 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
                   'rebuilding it', file=sys.stderr, flush=True)
             path.unlink()
         if not path.is_file():
-            _compile(name, solver, nlp, with_object_cache(opts), path)
+            _compile(what, build, with_object_cache(opts), path)
         return ca.Function.load(str(path))
 
 
@@ -152,7 +165,7 @@ def with_object_cache(opts: dict) -> dict:
     return merge(opts, {'jit_temp_suffix': False, 'jit_options': {'compiler': f'ccache {compiler}'}})
 
 
-def _compile(name, solver, nlp, opts, path: Path):
+def _compile(what: str, make, opts: dict, path: Path):
     lib = path.with_suffix('.lib')
     shutil.rmtree(lib, ignore_errors=True)
     lib.mkdir()
@@ -161,8 +174,8 @@ def _compile(name, solver, nlp, opts, path: Path):
 
     def progress():
         while not done.wait(5.0):
-            print(f'[nmpc_ros] still compiling {name}: {time.monotonic() - started:.0f} s', file=sys.stderr, flush=True)
-    print(f'[nmpc_ros] compiling {name} with {solver} (a new problem: about 30 s, once; cached as {path})',
+            print(f'[nmpc_ros] still compiling {what}: {time.monotonic() - started:.0f} s', file=sys.stderr, flush=True)
+    print(f'[nmpc_ros] compiling {what} (a new problem: about 30 s, once; cached as {path})',
           file=sys.stderr, flush=True)
     threading.Thread(target=progress, daemon=True).start()
     cwd = os.getcwd()
@@ -170,9 +183,8 @@ def _compile(name, solver, nlp, opts, path: Path):
     try:
         # jit_cleanup off: the build folder goes as a whole below; on, a loaded sqpmethod warns when it is
         # destroyed that it failed to remove the source (which is not beside the loaded library)
-        function = ca.nlpsol(name, solver, nlp, merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp',
-                                                             'jit_cleanup': False,
-                                                             'jit_options': {'directory': f'{lib}{os.sep}'}}))
+        function = make(merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp', 'jit_cleanup': False,
+                                      'jit_options': {'directory': f'{lib}{os.sep}'}}))
         partial = build / path.name
         function.save(str(partial))
         partial_sum = partial.with_suffix('.sha256')
@@ -183,7 +195,7 @@ def _compile(name, solver, nlp, opts, path: Path):
         done.set()
         os.chdir(cwd)
         shutil.rmtree(build, ignore_errors=True)
-    print(f'[nmpc_ros] compiled {name} in {time.monotonic() - started:.1f} s', file=sys.stderr, flush=True)
+    print(f'[nmpc_ros] compiled {what} in {time.monotonic() - started:.1f} s', file=sys.stderr, flush=True)
 
 
 class OCPSolver:

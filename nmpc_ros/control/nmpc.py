@@ -34,6 +34,7 @@ from .rti import RealTimeIteration
 RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp',
                'qpsol_options': {'max_iter': 50, 'print_iter': False, 'print_header': False,
                                  'error_on_fail': False}}
+JIT_OPTIONS = ('jit', 'compiler', 'jit_options')  # rti_split: how its own functions are compiled
 TIME_MATCH_S = 1e-6  # a step this close to the time a warm start was prepared for [s] uses it
 
 
@@ -86,11 +87,12 @@ class NMPC:
         backend, nlpsol_options = ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
         if self.split:
             RealTimeIteration.check(tr)  # refused before a solver is built (or compiled) for nothing
+            compile_options = {k: nlpsol_options.pop(k) for k in JIT_OPTIONS if k in nlpsol_options}
         solver = OCPSolver(tr, backend, nlpsol_options)
         if self.backend == 'codegen':
             solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)
         elif self.split:
-            solver.split = RealTimeIteration(tr, solver.solver)
+            solver.split = RealTimeIteration(tr, compile_options)  # (its nlpsol is never called)
         elif not self.rti:  # (one SQP iteration with a capped QP is bounded by itself)
             solver.solver = SolverProcess(solver.solver, self.deadline)
         return solver

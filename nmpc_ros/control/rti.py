@@ -1,8 +1,8 @@
 """The real-time iteration split into a preparation and a feedback phase (one SQP step per control period).
 
 Preparation, before the state is known: at a linearization point (w, lam_g) and the next step's parameters
-p, the Lagrangian Hessian H, the cost gradient, the constraints and their Jacobian J (the functions of the
-sqpmethod nlpsol of the same NLP, so the QP is the one its first iteration solves), then condensing: the
+p, the Lagrangian Hessian H, the cost gradient, the constraints and their Jacobian J (exact, as sqpmethod's
+on the same NLP: the QP is the one its first iteration solves), then condensing: the
 linearized equality constraints J_X dX + J_U dU = lbg - g give the state increments dX = d + D Δx0 + M dU,
 and the QP in the control increments dU alone is
 
@@ -13,9 +13,13 @@ with its Hessian factored (made positive definite when it is not). Feedback, whe
 constraint, checked when built), one dense box-QP solve (block principal pivoting; qpOASES when that does
 not converge, as on an ill-conditioned Hc); the command is u_0 + dU_0. ``expand`` then
 recovers the whole step (w + dw and the QP's multipliers) for the prediction and the next linearization.
+Preparation and recovery are each one SX Function of the NLP (its derivatives, then condensing by the
+stage recursions of ``condense``, O(N² nx² nu) operations instead of the dense products' O(N³)), compiled
+once and cached with ``jit``.
 
 Needs a problem whose constraints are all equalities with one row per state variable (multiple shooting's
-initial state and dynamics) and whose states are unbounded (soft state bounds): else ValueError. Condensing
+initial state and dynamics x_{k+1} - F(x_k, u_k)), a cost that couples no two knots and unbounded states
+(soft state bounds): else ValueError. Condensing
 suits short horizons of an unstable model: the cart-pole's state sensitivities grow about e^(6 t/s), and
 from N = 60 (3 s) the condensed Hessian is beyond double precision (not positive definite, then overflow:
 FloatingPointError, a failed step); N = 40 works. Longer horizons need a stage-wise (Riccati) QP solver.
@@ -29,10 +33,9 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import solve_triangular
-from scipy.sparse import csc_matrix
 
 from ..buffered import Buffered
+from ..solvers import compiled_function
 
 TOL = 1e-10             # box-QP feasibility and sign tolerance (scaled by the data)
 REGULARIZATION = 1e-9   # a condensed Hessian that is not positive definite gets this (relative) lowest eigenvalue
@@ -94,10 +97,62 @@ def qpoases(n: int) -> ca.Function:
                         {'printLevel': 'none', 'error_on_fail': False})
 
 
-def dense_index(sparsity: ca.Sparsity) -> tuple:
-    """(rows, cols) of a sparsity's nonzeros in order: ``A[index] = nonzeros`` fills a dense array."""
-    rows, cols = sparsity.get_triplet()
-    return np.array(rows, int), np.array(cols, int)
+def substitute(L: ca.SX, B: ca.SX) -> ca.SX:
+    """Z (n, m) with L Z = B for L (n, n) lower triangular with a structurally nonzero diagonal, by forward
+    substitution along L's nonzeros (as expressions: n rows of a few terms each for a stage-wise L)."""
+    rows, cols = L.sparsity().get_triplet()
+    below = [[] for _ in range(L.size1())]
+    for i, j in zip(rows, cols):
+        if j < i:
+            below[i].append(j)
+    Z = []
+    for i, js in enumerate(below):
+        z = B[i, :]
+        for j in js:
+            z = z - L[i, j] * Z[j]
+        Z.append(z / L[i, i])
+    return ca.vertcat(*Z)
+
+
+def condense(st: dict, G0) -> tuple:
+    """(d, D, M, Hc, c, C) of the condensed QP from the stage blocks ``st`` (RealTimeIteration.stages) and
+    dx_0's sensitivity G0 (nx, nx) to Δx0, by the stage recursions (O(N² nx² nu), not dense products):
+    the state sensitivities G_kj = dx_k/du_j (G_{j+1,j} = B_j, G_{k+1,j} = A_k G_kj), D_k = dx_k/dΔx0 and the
+    offsets d_k forward; backward P_N = Q_N, P_k = Q_k + A_k'P_{k+1}A_k, the cost-to-go of a state
+    deviation, with L_k = B_k'P_{k+1}A_k + S_k. Then Hc_ij = L_i G_ij (i > j), Hc_ii = B_i'P_{i+1}B_i + R_i,
+    C_j = L_j D_j and c_j = r_j + S_j d_j + B_j'λ_{j+1} (λ_N = Q_N d_N + q_N, λ_k = Q_k d_k + q_k +
+    A_k'λ_{k+1})."""
+    A, B, Q, S, R = st['A'], st['B'], st['Q'], st['S'], st['R']
+    N, nx, nu = len(A), A[0].size1(), B[0].size2()
+    d, D = [st['b_init']], [ca.SX(ca.DM(G0))]
+    for k in range(N):
+        d.append(ca.mtimes(A[k], d[k]) + st['b'][k])
+        D.append(ca.mtimes(A[k], D[k]))
+    G = {}
+    for j in range(N):
+        G[j + 1, j] = B[j]
+        for k in range(j + 1, N):
+            G[k + 1, j] = ca.mtimes(A[k], G[k, j])
+    P, lam = Q[N], ca.mtimes(Q[N], d[N]) + st['q'][N]
+    L, diagonal, c = [None] * N, [None] * N, [None] * N
+    for k in reversed(range(N)):
+        BP = ca.mtimes(B[k].T, P)
+        L[k], diagonal[k] = ca.mtimes(BP, A[k]) + S[k], ca.mtimes(BP, B[k]) + R[k]
+        c[k] = st['r'][k] + ca.mtimes(S[k], d[k]) + ca.mtimes(B[k].T, lam)
+        lam = ca.mtimes(Q[k], d[k]) + st['q'][k] + ca.mtimes(A[k].T, lam)
+        P = Q[k] + ca.mtimes(A[k].T, ca.mtimes(P, A[k]))
+    Hc = ca.SX(N * nu, N * nu)
+    M = ca.SX((N + 1) * nx, N * nu)
+    for j in range(N):
+        cols = slice(j * nu, (j + 1) * nu)
+        Hc[cols, cols] = 0.5 * (diagonal[j] + diagonal[j].T)
+        for k in range(j + 1, N + 1):
+            M[k * nx:(k + 1) * nx, cols] = G[k, j]
+            if k < N:
+                Hc[k * nu:(k + 1) * nu, cols] = block = ca.mtimes(L[k], G[k, j])
+                Hc[cols, k * nu:(k + 1) * nu] = block.T
+    C = ca.vertcat(*[ca.mtimes(L[j], D[j]) for j in range(N)])
+    return ca.vertcat(*d), ca.vertcat(*D), M, Hc, ca.vertcat(*c), C
 
 
 @dataclass
@@ -115,33 +170,83 @@ class Prepared:
     d: np.ndarray         # (nX,) dX = d + D Δx0 + M dU
     D: np.ndarray
     M: np.ndarray
-    H: np.ndarray         # (nnz,) the Lagrangian Hessian's nonzeros (RealTimeIteration.hessian)
+    H: np.ndarray         # (nnz,) the Lagrangian Hessian's nonzeros
     grad: np.ndarray      # (nw,) cost gradient
-    JX: np.ndarray        # (ng, nX) the constraint Jacobian's state columns
-    JU: np.ndarray        # (ng, nU) and its control columns
+    J: np.ndarray         # (nnz,) the constraint Jacobian's nonzeros
     regularized: float    # added to Hc's diagonal to make it positive definite (0: none)
 
 
 class RealTimeIteration:
-    """Prepare/feedback of the RTI step of ``tr`` (a transcription) whose nlpsol is ``solver`` (sqpmethod:
-    its nlp_hess_l and nlp_jac_fg are used)."""
+    """Prepare/feedback of the RTI step of ``tr`` (a transcription). Its two phases beyond the QP are each one
+    SX Function of the NLP (the exact Lagrangian Hessian and the Jacobian sqpmethod's first iteration uses,
+    condensing, recovering the step): ``options`` (jit, compiler, jit_options) compiles and caches them as
+    solvers.compiled does an nlpsol; without jit they are interpreted."""
 
-    def __init__(self, tr, solver: ca.Function):
+    def __init__(self, tr, options: dict = None):
         self.G = self.check(tr)                  # (ng, nx): lbg - g moves by G Δx0
         self.tr = tr
-        hess, jac = solver.get_function('nlp_hess_l'), solver.get_function('nlp_jac_fg')
-        self.hess, self.jac, self.fg = Buffered(hess), Buffered(jac), Buffered(solver.get_function('nlp_fg'))
         (_, xrows), (_, urows) = tr._layout['x'], tr._layout['u']
         self.X, self.U = xrows.ravel(), urows.ravel()
         self.u0 = urows[0]
         self.nx = tr.p_x0.numel()
         self.x0_rows = xrows[0]
-        h = hess.sparsity_out(0)
-        self._H = csc_matrix((np.zeros(h.nnz()), np.array(h.row()), np.array(h.colind())), shape=h.shape)
-        self._J, self._Jshape = dense_index(jac.sparsity_out('jac_g_x')), jac.sparsity_out('jac_g_x').shape
+        options = options or {}
+
+        def function(name, inputs, outputs):
+            f = compiled_function(name, inputs, outputs, options) if options.get('jit') else \
+                ca.Function(name, inputs, outputs, options)
+            return Buffered(f, dense=True)
+        self._prepare, self._expand = (function(*f) for f in self._functions())
         self.status = None   # the last box QP's active set (warm start of the next)
         self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
         self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
+
+    def stages(self, J, H, grad, residual) -> dict:
+        """The stage blocks of the linearized problem (lists over knots k, as expressions): dx_{k+1} = A_k dx_k
+        + B_k du_k + b_k from the constraint Jacobian J and residual lbg - g (dx_0 = b_init + G Δx0); cost
+        ½ dx'Q dx + du'S dx + ½ du'R du + q'dx + r'du per knot from the Hessian H and the gradient grad."""
+        (_, xrows), (_, urows) = self.tr._layout['x'], self.tr._layout['u']
+        x, u = [r.tolist() for r in xrows], [r.tolist() for r in urows]
+        row = [list(range(k * self.nx, (k + 1) * self.nx)) for k in range(len(x))]  # rows defining x_k
+        N = len(u)
+        return {'A': [-J[row[k + 1], x[k]] for k in range(N)], 'B': [-J[row[k + 1], u[k]] for k in range(N)],
+                'b': [residual[row[k + 1]] for k in range(N)], 'b_init': residual[row[0]],
+                'Q': [H[x[k], x[k]] for k in range(N + 1)], 'S': [H[u[k], x[k]] for k in range(N)],
+                'R': [H[u[k], u[k]] for k in range(N)], 'q': [grad[x[k]] for k in range(N + 1)],
+                'r': [grad[u[k]] for k in range(N)]}
+
+    def _functions(self) -> tuple:
+        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, D, M, the Hessian's and the
+        Jacobian's nonzeros, the cost gradient) and of rti_expand (those nonzeros and gradient, w, p, d, D, M,
+        Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g)."""
+        tr, X, U, nx = self.tr, self.X.tolist(), self.U.tolist(), self.nx
+        nlp = tr.nlp
+        w, p = nlp['x'], nlp['p']
+        nw, nU = w.numel(), len(U)
+        lam = ca.SX.sym('lam_g', nlp['g'].numel())
+        H = ca.hessian(nlp['f'] + ca.dot(lam, nlp['g']), w)[0]
+        grad, J = ca.gradient(nlp['f'], w), ca.jacobian(nlp['g'], w)
+        d, D, M, Hc, c, C = condense(self.stages(J, H, grad, ca.DM(tr.lbg) - nlp['g']), self.G[:nx])
+        nonzeros = [ca.vertcat(*H.nonzeros()), ca.vertcat(*J.nonzeros()), grad]
+        prepare = ('rti_prepare', [w, p, lam], [Hc, c, C, d, D, M] + nonzeros)
+
+        h, j, g0 = ca.SX.sym('h', H.nnz()), ca.SX.sym('j', J.nnz()), ca.SX.sym('grad', nw)
+        w0, p0 = ca.SX.sym('w', nw), ca.SX.sym('p', p.numel())
+        d0, D0, M0 = ca.SX.sym('d', d.numel()), ca.SX.sym('D', *D.shape), ca.SX.sym('M', *M.shape)
+        dx0, dU = ca.SX.sym('dx0', nx), ca.SX.sym('dU', nU)
+        Hm, Jm = ca.SX(H.sparsity(), h), ca.SX(J.sparsity(), j)
+        dw = ca.SX(nw, 1)
+        dw[X], dw[U] = d0 + ca.mtimes(D0, dx0) + ca.mtimes(M0, dU), dU
+        r = ca.mtimes(Hm, dw) + g0
+        # the QP's stationarity H dw + grad + J'lam_g + lam_x = 0, lam_x nonzero on active bounds only
+        back = list(range(len(X) - 1, -1, -1))   # JX' lam_g = -r_X is lower triangular in reverse order
+        lam_g = -substitute(Jm[:, X].T[back, back], r[X][back])[back]
+        lam_x = ca.SX(nw, 1)
+        lam_x[U] = -(r[U] + ca.mtimes(Jm[:, U].T, lam_g))
+        w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
+        f1, g1 = ca.Function('fg', [w, p], [nlp['f'], nlp['g']])(w1, p1)
+        expand = ('rti_expand', [h, j, g0, w0, p0, d0, D0, M0, dx0, dU], [w1, lam_x, lam_g, p1, f1, g1])
+        return prepare, expand
 
     @staticmethod
     def check(tr) -> np.ndarray:
@@ -166,35 +271,34 @@ class RealTimeIteration:
         pattern = ca.DM(ca.jacobian_sparsity(nlp['g'], nlp['x']), 1).full()[:, X]
         if np.any(np.triu(pattern, 1)) or not np.all(np.diag(pattern)):
             raise ValueError('rti_split: the constraints must be in stage order (each state defined by its row)')
-        return -ca.evalf(dgdx0).full()
+        G = -ca.evalf(dgdx0).full()
+        nx, (_, xrows), (_, urows) = p_x0.numel(), tr._layout['x'], tr._layout['u']
+        knot = np.full(tr.lbw.size, -1)          # the knot of each variable (state x_k, control u_k)
+        knot[xrows.ravel()] = np.repeat(np.arange(len(xrows)), nx)
+        knot[urows.ravel()] = np.repeat(np.arange(len(urows)), urows.shape[1])
+        rows, cols = ca.jacobian_sparsity(nlp['g'], nlp['x']).get_triplet()
+        defines = np.array(rows) // nx            # row i defines a state of knot i // nx
+        states = np.isin(np.array(cols), X)
+        lam = ca.SX.sym('lam', nlp['g'].numel())
+        h_rows, h_cols = ca.hessian(nlp['f'] + ca.dot(lam, nlp['g']), nlp['x'])[0].sparsity().get_triplet()
+        blocks = [ca.jacobian(nlp['g'][k * nx:(k + 1) * nx], nlp['x'][xrows[k].tolist()]) for k in range(len(xrows))]
+        identity = all(b.is_constant() and np.array_equal(ca.evalf(b).full(), np.eye(nx)) for b in blocks)
+        owner = knot[np.array(cols)]             # states: of the knot the row defines or the one before; controls:
+        stagewise = np.where(states, (owner == defines) | (owner == defines - 1), owner == defines - 1)  # before
+        if not (identity and np.all(stagewise) and np.array_equal(knot[h_rows], knot[h_cols]) and not np.any(G[nx:])):
+            raise ValueError('rti_split: condensing needs stage-wise dynamics x_{k+1} = F(x_k, u_k) (multiple '
+                             'shooting) and a cost that couples no two knots')
+        return G
 
     def prepare(self, w, lam_g, p) -> Prepared:
         """The condensed QP around (w, lam_g) for parameters p whose x0 part is ignored (w's own x0 is used)."""
-        tr = self.tr
         p = np.array(p, float)
         x0 = w[self.x0_rows]
         p[:self.nx] = x0
-        h = self.hess(w, p, 1.0, lam_g)[0]
-        H = self.hessian(h)
-        _, grad, g, jac = self.jac(w, p)
-        J = np.zeros(self._Jshape)
-        J[self._J] = jac
-        JX, JU = J[:, self.X], J[:, self.U]
-        with np.errstate(over='ignore', invalid='ignore'):
-            rhs = solve_triangular(JX, np.column_stack([tr.lbg - g, self.G, -JU]), lower=True, check_finite=False)
-            d, D, M = rhs[:, 0], rhs[:, 1:1 + self.nx], rhs[:, 1 + self.nx:]
-            T = np.zeros((w.size, self.U.size))    # dw = T dU (+ the d and D terms)
-            T[self.X], T[self.U] = M, np.eye(self.U.size)
-            HT = H @ T
-            Hc = M.T @ HT[self.X] + HT[self.U]
-            Hc = 0.5 * (Hc + Hc.T)
-            s = np.zeros(w.size)
-            s[self.X] = d
-            r = H @ s + grad
-            c, C = M.T @ r[self.X] + r[self.U], HT[self.X].T @ D
+        Hc, c, C, d, D, M, h, jac, grad = self._prepare(w, p, lam_g)
         if not (np.all(np.isfinite(Hc)) and np.all(np.isfinite(c)) and np.all(np.isfinite(C))):
-            raise FloatingPointError(f'condensing overflowed: the state sensitivities over {tr.N} intervals grow '
-                                     'beyond floating point (an unstable model over a long horizon); use fewer '
+            raise FloatingPointError(f'condensing overflowed: the state sensitivities over {self.tr.N} intervals '
+                                     'grow beyond floating point (an unstable model over a long horizon); use fewer '
                                      'intervals or the solver rti')
         regularized = 0.0
         try:
@@ -202,14 +306,10 @@ class RealTimeIteration:
         except np.linalg.LinAlgError:  # not positive definite: its lowest eigenvalue lifted to REGULARIZATION
             regularized = REGULARIZATION * max(1.0, np.abs(Hc).max()) - np.linalg.eigvalsh(Hc)[0]
             Hc = Hc + regularized * np.eye(Hc.shape[0])
-        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, c=c, C=C, lo=tr.lbw[self.U] - w[self.U],
-                        hi=tr.ubw[self.U] - w[self.U], d=d, D=D, M=M, H=h, grad=grad, JX=JX, JU=JU,
+        u = w[self.U]
+        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, c=c[:, 0], C=C, lo=self.tr.lbw[self.U] - u,
+                        hi=self.tr.ubw[self.U] - u, d=d[:, 0], D=D, M=M, H=h[:, 0], grad=grad[:, 0], J=jac[:, 0],
                         regularized=regularized)
-
-    def hessian(self, nonzeros) -> csc_matrix:
-        """The Lagrangian Hessian (nw, nw) with these nonzeros: one matrix, shared (valid until the next call)."""
-        self._H.data[:] = nonzeros
-        return self._H
 
     def feedback(self, q: Prepared, x0):
         """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
@@ -230,17 +330,7 @@ class RealTimeIteration:
     def expand(self, q: Prepared, x0, dU):
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
         parameters p with x0, the NLP's cost f and constraints g (ng,) there); the multipliers from the QP's
-        stationarity H dw + grad + J'lam_g + lam_x = 0 (lam_x nonzero on active bounds only)."""
-        dx0 = np.asarray(x0, float) - q.x0
-        dw = np.zeros(q.w.size)
-        dw[self.X] = q.d + q.D @ dx0 + q.M @ dU
-        dw[self.U] = dU
-        r = self.hessian(q.H) @ dw + q.grad
-        lam_g = -solve_triangular(q.JX, r[self.X], trans='T', lower=True, check_finite=False)
-        lam_x = np.zeros(q.w.size)
-        lam_x[self.U] = -(r[self.U] + q.JU.T @ lam_g)
-        w = q.w + dw
-        p = q.p.copy()
-        p[:self.nx] = x0
-        f, g = self.fg(w, p)
-        return w, lam_x, lam_g, p, float(f[0]), g
+        stationarity (lam_x nonzero on active bounds only)."""
+        w, lam_x, lam_g, p, f, g = self._expand(q.H, q.J, q.grad, q.w, q.p, q.d, q.D, q.M,
+                                                np.asarray(x0, float) - q.x0, dU)
+        return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0]
