@@ -45,6 +45,8 @@ def test_the_box_qp_finds_the_solution_osqp_finds():
         x, status, _ = box_qp(H, c, lo, hi)
         expected = np.array(qp(h=H, g=c, lbx=lo, ubx=hi)['x']).ravel()
         assert x == pytest.approx(expected, abs=1e-7)
+        factored, _, _ = box_qp(H, c, lo, hi, factor=np.linalg.cholesky(H))  # all free first: by the factor
+        assert factored == pytest.approx(expected, abs=1e-7)
         again, _, iterations = box_qp(H, c, lo, hi, status)  # warm: the right active set at once
         assert iterations == 1 and again == pytest.approx(x, abs=1e-12)
         actives += int(np.sum(status != 0))
@@ -110,8 +112,9 @@ def test_a_qp_the_pivoting_cannot_solve_goes_to_qpoases_and_gets_the_optimum_osq
     rng, n = np.random.default_rng(3), q.c.size
     basis, _ = np.linalg.qr(rng.normal(size=(n, n)))
     H = basis @ np.diag(np.logspace(-4, 6, n)) @ basis.T
-    hard = replace(q, Hc=0.5 * (H + H.T), c=1e3 * rng.normal(size=n), C=np.zeros_like(q.C), lo=-np.ones(n),
-                   hi=np.ones(n))
+    H = 0.5 * (H + H.T)
+    hard = replace(q, Hc=H, L=np.linalg.cholesky(H), c=1e3 * rng.normal(size=n), C=np.zeros_like(q.C),
+                   lo=-np.ones(n), hi=np.ones(n))
     with pytest.raises(RuntimeError, match='box QP'):
         box_qp(hard.Hc, hard.c, hard.lo, hard.hi, max_iter=100)
     split = ctrl.solver.split

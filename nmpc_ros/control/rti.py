@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from scipy.linalg import cho_solve
 
 from ..buffered import Buffered
 from ..solvers import compiled_function
@@ -43,25 +44,30 @@ _libc = ctypes.CDLL(None)
 PIVOTING_ITER = 25      # block principal pivoting iterations before the QP goes to qpOASES
 
 
-def box_qp(H, c, lo, hi, status=None, max_iter: int = 100):
+def box_qp(H, c, lo, hi, status=None, max_iter: int = 100, factor=None):
     """min ½ x'H x + c'x s.t. lo <= x <= hi for a positive definite H (n, n), by block principal pivoting
     (all wrong variables change sides at once; one at a time, the last wrong one, when that stops making
     progress, which ends in finitely many steps). status (n,) in {-1: at lo, 0: free, 1: at hi} is the
-    guess of the active set (None: all free). Returns (x (n,), status, iterations); RuntimeError if
-    max_iter is reached."""
+    guess of the active set (None: all free); factor: H's lower Cholesky factor, which solves an iteration
+    with every variable free (one triangular pair instead of a factorization). Returns (x (n,), status,
+    iterations); RuntimeError if max_iter is reached."""
     n = c.size
     s = np.zeros(n, int) if status is None else np.where(np.isfinite(np.where(status < 0, lo, hi)), status, 0)
     scale = TOL * (1.0 + np.abs(c).max(initial=0.0))
     best, stalled = n + 1, 0
     for it in range(1, max_iter + 1):
-        x = np.where(s < 0, lo, np.where(s > 0, hi, 0.0))
         free = s == 0
-        if free.any():
-            rhs = -(c[free] + H[np.ix_(free, ~free)] @ x[~free])
-            x[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-        grad = H @ x + c
-        wrong = (free & ((x < lo - scale) | (x > hi + scale))) | ((s < 0) & (grad < -scale)) | \
-                ((s > 0) & (grad > scale))
+        if factor is not None and free.all():  # the unconstrained minimum: feasible, or the bounds it violates
+            x = cho_solve((factor, True), -c, check_finite=False)
+            wrong = (x < lo - scale) | (x > hi + scale)
+        else:
+            x = np.where(s < 0, lo, np.where(s > 0, hi, 0.0))
+            if free.any():
+                rhs = -(c[free] + H[np.ix_(free, ~free)] @ x[~free])
+                x[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+            grad = H @ x + c
+            wrong = (free & ((x < lo - scale) | (x > hi + scale))) | ((s < 0) & (grad < -scale)) | \
+                    ((s > 0) & (grad > scale))
         count = int(wrong.sum())
         if count == 0:
             return np.clip(x, lo, hi), s, it
@@ -163,6 +169,7 @@ class Prepared:
     p: np.ndarray
     x0: np.ndarray        # (nx,) the initial state assumed (that of w)
     Hc: np.ndarray        # (nU, nU), positive definite
+    L: np.ndarray         # (nU, nU) its lower Cholesky factor
     c: np.ndarray         # (nU,)
     C: np.ndarray         # (nU, nx): c + C Δx0
     lo: np.ndarray
@@ -302,12 +309,13 @@ class RealTimeIteration:
                                      'intervals or the solver rti')
         regularized = 0.0
         try:
-            np.linalg.cholesky(Hc)
+            L = np.linalg.cholesky(Hc)
         except np.linalg.LinAlgError:  # not positive definite: its lowest eigenvalue lifted to REGULARIZATION
             regularized = REGULARIZATION * max(1.0, np.abs(Hc).max()) - np.linalg.eigvalsh(Hc)[0]
             Hc = Hc + regularized * np.eye(Hc.shape[0])
+            L = np.linalg.cholesky(Hc)
         u = w[self.U]
-        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, c=c[:, 0], C=C, lo=self.tr.lbw[self.U] - u,
+        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=L, c=c[:, 0], C=C, lo=self.tr.lbw[self.U] - u,
                         hi=self.tr.ubw[self.U] - u, d=d[:, 0], D=D, M=M, H=h[:, 0], grad=grad[:, 0], J=jac[:, 0],
                         regularized=regularized)
 
@@ -315,7 +323,7 @@ class RealTimeIteration:
         """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
         c = q.c + q.C @ (np.asarray(x0, float) - q.x0)
         try:
-            dU, self.status, _ = box_qp(q.Hc, c, q.lo, q.hi, self.status, PIVOTING_ITER)
+            dU, self.status, _ = box_qp(q.Hc, c, q.lo, q.hi, self.status, PIVOTING_ITER, q.L)
             self.solved_by = 'pivoting'
         except (RuntimeError, np.linalg.LinAlgError) as e:  # an ill-conditioned Hc: an active-set solver made for it
             out, stats = self.qp(h=q.Hc, g=c, lbx=q.lo, ubx=q.hi), self.qp.stats()
