@@ -31,14 +31,38 @@ def trajectory_msg(joint_names, t, x, u, stamp=None):
     t (M,) [s] from the start, x (M, 2 nq) (or (M, nq): no velocities), u (M, nu) (effort holds the
     controls in actuator order).
     """
-    nq = len(joint_names)
-    msg = JointTrajectory(joint_names=list(joint_names))
-    if stamp is not None:
-        msg.header.stamp = stamp
-    for ti, xi, ui in zip(t, np.asarray(x, float), np.asarray(u, float)):
-        msg.points.append(JointTrajectoryPoint(positions=xi[:nq].tolist(), velocities=xi[nq:].tolist(),
-                                               effort=ui.tolist(), time_from_start=duration_msg(float(ti))))
-    return msg
+    x, u = np.asarray(x, float), np.asarray(u, float)
+    return TrajectoryWriter(joint_names, len(t), x.shape[1] > len(joint_names), u.shape[1]).write(t, x, u, stamp)
+
+
+class TrajectoryWriter:
+    """One JointTrajectory of ``points`` points (as trajectory_msg writes them) rewritten in place by
+    ``write``: no message objects are built per call, the values are copied into the points' arrays
+    through numpy views (their lengths never change). The message is valid until the next write; a
+    publish copies it."""
+
+    def __init__(self, joint_names, points: int, velocities: bool, nu: int):
+        self.nq = len(joint_names)
+        self.msg = JointTrajectory(joint_names=list(joint_names))
+        self.msg.points = [JointTrajectoryPoint(positions=[0.0] * self.nq, velocities=[0.0] * (self.nq * velocities),
+                                                effort=[0.0] * nu) for _ in range(points)]
+        self._views = [(np.frombuffer(pt.positions, float), np.frombuffer(pt.velocities, float),
+                        np.frombuffer(pt.effort, float)) for pt in self.msg.points]
+        self._t = None
+
+    def write(self, t, x, u, stamp=None) -> JointTrajectory:
+        """The message with t (points,) [s], x (points, nq or 2 nq), u (points, nu), stamp (a Time) if given."""
+        if stamp is not None:
+            self.msg.header.stamp = stamp
+        nq = self.nq
+        for (positions, velocities, effort), xi, ui in zip(self._views, x, u):
+            positions[:], velocities[:], effort[:] = xi[:nq], xi[nq:], ui
+        t = np.asarray(t, float)
+        if self._t is None or not np.array_equal(t, self._t):  # (a horizon's are the same each step)
+            for pt, ti in zip(self.msg.points, t):
+                pt.time_from_start = duration_msg(float(ti))
+            self._t = t.copy()
+        return self.msg
 
 
 def trajectory_arrays(msg):

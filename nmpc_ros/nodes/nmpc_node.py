@@ -53,7 +53,7 @@ from . import robot_io
 from .configured_node import DEPTH_1, ConfiguredNode
 from .dedicated import DedicatedSubscription
 from .markers import Markers
-from .messages import diagnostics, time_msg, trajectory_arrays, trajectory_msg
+from .messages import TrajectoryWriter, diagnostics, time_msg, trajectory_arrays
 from .runner import main_for
 
 RCLError = rclpy_implementation.RCLError
@@ -143,6 +143,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
         self.cmd_msg = self.io.command(self.loop.safe, self.get_clock().now().to_msg())  # filled by each step
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
+        self.pred_writer = None   # the predicted horizon's message, rewritten each step
         self.markers = Markers(config.resolve(p['mjcf']))
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -398,7 +399,10 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """The horizon (absolute t (N+1,), x, u) of the step on the state stamped ``stamp`` [s], and its markers."""
         t, x, u = prediction
         if self.pred_pub.get_subscription_count() > 0:
-            self.pred_pub.publish(trajectory_msg(self.model.joint_names, t - t[0], x, u, stamp=time_msg(t[0])))
+            if self.pred_writer is None or len(self.pred_writer.msg.points) != len(t):
+                joints = self.model.joint_names
+                self.pred_writer = TrajectoryWriter(joints, len(t), x.shape[1] > len(joints), u.shape[1])
+            self.pred_pub.publish(self.pred_writer.write(t - t[0], x, u, stamp=time_msg(t[0])))
         if self.marker_pub.get_subscription_count() > 0:
             plan_x = self.loop.plan.x if self.loop.plan is not None else None
             self.marker_pub.publish(self.markers.msg(time_msg(stamp), x, plan_x))
