@@ -233,10 +233,9 @@ class NMPC:
             return self.previous
         (q, x0, dU, t), self.pending = self.pending, None
         tr = self.solver.transcription
-        w, lam_x, lam_g, p, f, g = self.solver.split.expand(q, x0, dU)
+        w, lam_x, lam_g, p, f, g, v = self.solver.split.expand(q, x0, dU)
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lam_g))):
             return None
-        v = tr.read(w, p)
         violation = float(max(np.max(tr.lbg - g, initial=0.0), np.max(g - tr.ubg, initial=0.0)))
         self.previous = Trajectory(t=np.linspace(0.0, v['T'], tr.N + 1), x=v['X'], u=v['U'], cost=f,
                                    status='RTI', iterations=1, transcription=tr, w=w, lam_x=lam_x, lam_g=lam_g,

@@ -195,6 +195,7 @@ class RealTimeIteration:
         (_, xrows), (_, urows) = tr._layout['x'], tr._layout['u']
         self.X, self.U = xrows.ravel(), urows.ravel()
         self.u0 = urows[0]
+        self.lbu, self.ubu = tr.lbw[self.U], tr.ubw[self.U]   # (nU,) bounds of the controls
         self.nx = tr.p_x0.numel()
         self.x0_rows = xrows[0]
         options = options or {}
@@ -225,7 +226,7 @@ class RealTimeIteration:
     def _functions(self) -> tuple:
         """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, D, M, the Hessian's and the
         Jacobian's nonzeros, the cost gradient) and of rti_expand (those nonzeros and gradient, w, p, d, D, M,
-        Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g)."""
+        Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g, the transcription's reader outputs there)."""
         tr, X, U, nx = self.tr, self.X.tolist(), self.U.tolist(), self.nx
         nlp = tr.nlp
         w, p = nlp['x'], nlp['p']
@@ -252,7 +253,8 @@ class RealTimeIteration:
         lam_x[U] = -(r[U] + ca.mtimes(Jm[:, U].T, lam_g))
         w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
         f1, g1 = ca.Function('fg', [w, p], [nlp['f'], nlp['g']])(w1, p1)
-        expand = ('rti_expand', [h, j, g0, w0, p0, d0, D0, M0, dx0, dU], [w1, lam_x, lam_g, p1, f1, g1])
+        expand = ('rti_expand', [h, j, g0, w0, p0, d0, D0, M0, dx0, dU],
+                  [w1, lam_x, lam_g, p1, f1, g1, *tr.reader(w1, p1)])
         return prepare, expand
 
     @staticmethod
@@ -315,8 +317,8 @@ class RealTimeIteration:
             Hc = Hc + regularized * np.eye(Hc.shape[0])
             L = np.linalg.cholesky(Hc)
         u = w[self.U]
-        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=L, c=c[:, 0], C=C, lo=self.tr.lbw[self.U] - u,
-                        hi=self.tr.ubw[self.U] - u, d=d[:, 0], D=D, M=M, H=h[:, 0], grad=grad[:, 0], J=jac[:, 0],
+        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=L, c=c[:, 0], C=C, lo=self.lbu - u,
+                        hi=self.ubu - u, d=d[:, 0], D=D, M=M, H=h[:, 0], grad=grad[:, 0], J=jac[:, 0],
                         regularized=regularized)
 
     def feedback(self, q: Prepared, x0):
@@ -337,8 +339,8 @@ class RealTimeIteration:
 
     def expand(self, q: Prepared, x0, dU):
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
-        parameters p with x0, the NLP's cost f and constraints g (ng,) there); the multipliers from the QP's
-        stationarity (lam_x nonzero on active bounds only)."""
-        w, lam_x, lam_g, p, f, g = self._expand(q.H, q.J, q.grad, q.w, q.p, q.d, q.D, q.M,
-                                                np.asarray(x0, float) - q.x0, dU)
-        return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0]
+        parameters p with x0, the NLP's cost f and constraints g (ng,) there, the transcription's ``read`` of
+        w + dw); the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
+        w, lam_x, lam_g, p, f, g, *read = self._expand(q.H, q.J, q.grad, q.w, q.p, q.d, q.D, q.M,
+                                                       np.asarray(x0, float) - q.x0, dU)
+        return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0], self.tr.values(read)

@@ -215,7 +215,15 @@ class Transcription:
 
     def read(self, w, p) -> dict:
         """T, knot states X (N+1, nx), knot controls U (N+1, nu) and the extras, from a primal solution."""
-        out = self._read(w, p)
+        return self.values(self._read(w, p))
+
+    def values(self, out) -> dict:
+        """``read``'s dict from the outputs (dense arrays) of its Function ``reader`` evaluated elsewhere."""
         values = {'T': float(out[0][0, 0]), 'X': out[1].T, 'U': out[2].T}
         values.update(zip(self._extra_names, out[3:]))
         return values
+
+    @property
+    def reader(self) -> ca.Function:
+        """(w, p) -> (T, X (nx, N+1), U (nu, N+1), extras...): what ``read`` evaluates."""
+        return self._read.function
