@@ -1,6 +1,8 @@
 """The controllers in the core (no ROS), closed around the MuJoCo simulator core: LQR against an
 analytic Riccati solution, NMPC swing-up, TVLQR and NMPC tracking on a mismatched plant (where the
 open-loop plan fails), and the supervisor's safety rules."""
+import warnings
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,7 @@ from cases import planner_for, sim_loop
 from nmpc_ros import config, problems
 from nmpc_ros.control.lqr import care
 from nmpc_ros.control.reference import AngleTracker
-from nmpc_ros.control.supervisor import ControlLoop
+from nmpc_ros.control.supervisor import ControlLoop, Window
 from nmpc_ros.control import settings
 from nmpc_ros.solvers import OCPSolver
 
@@ -257,3 +259,12 @@ def test_an_iteration_limit_changes_while_running_without_a_compile():
         loop.set_iteration_limit('fatrop.tol', 1)
     with pytest.raises(ValueError, match='>= 1'):
         loop.set_iteration_limit('fatrop.max_iter', 0)
+
+
+def test_a_window_whose_steps_share_one_clock_time_reports_rate_zero_without_a_warning():
+    """Steps at one controller-clock time (a paused simulation clock): rate 0, not inf and a numpy warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert Window(step_times=[3.0, 3.0, 3.0]).summary()['rate_hz'] == 0.0
+        assert Window(step_times=[3.0]).summary()['rate_hz'] == 0.0
+        assert Window(step_times=[0.0, 0.02, 0.04]).summary()['rate_hz'] == pytest.approx(50.0)

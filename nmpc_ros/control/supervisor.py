@@ -58,7 +58,7 @@ class Window:
                 'solve_time_max_ms': float(1e3 * st.max()) if st.size else 0.0,
                 'iterations_median': float(np.median(self.iterations)) if self.iterations else 0.0,
                 'cost_median': float(np.median(self.costs)) if self.costs else float('nan'),
-                'rate_hz': float(1.0 / np.mean(dt)) if dt.size else 0.0, 'deadline_misses': self.misses,
+                'rate_hz': float(dt.size / dt.sum()) if dt.sum() > 0 else 0.0, 'deadline_misses': self.misses,
                 'command_path_median_ms': float(1e3 * np.median(self.paths)) if self.paths else 0.0,
                 'command_path_max_ms': float(1e3 * np.max(self.paths)) if self.paths else 0.0}
 
