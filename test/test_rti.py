@@ -172,9 +172,11 @@ def test_problems_it_cannot_condense_are_refused():
         controller(state_bound_penalty=0.0)
 
 
-def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command():
-    # 4 s of an unstable pole: sensitivities beyond double precision (interpreted: a new problem would compile)
-    ctrl = controller(horizon_steps=80, **{'solver_options.rti_split.jit': False})
+def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command(capfd):
+    # 4 s of an unstable pole: sensitivities beyond double precision; its functions (490k instructions) are
+    # beyond what jit compiles, and it says so
+    ctrl = controller(horizon_steps=80)
+    assert 'its functions for N = 80 have 489901 instructions' in capfd.readouterr().err
     x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
     x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
     failed = []

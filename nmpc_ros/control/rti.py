@@ -42,6 +42,7 @@ TOL = 1e-10             # box-QP feasibility and sign tolerance (scaled by the d
 REGULARIZATION = 1e-9   # a condensed Hessian that is not positive definite gets this (relative) lowest eigenvalue
 _libc = ctypes.CDLL(None)
 PIVOTING_ITER = 25      # block principal pivoting iterations before the QP goes to qpOASES
+MAX_COMPILED = 300_000  # instructions of both phases compiled with jit (cart-pole N = 40: 202k, ~35 s; 50: 266k)
 
 
 def box_qp(H, c, lo, hi, status=None, max_iter: int = 100, factor=None):
@@ -187,7 +188,8 @@ class RealTimeIteration:
     """Prepare/feedback of the RTI step of ``tr`` (a transcription). Its two phases beyond the QP are each one
     SX Function of the NLP (the exact Lagrangian Hessian and the Jacobian sqpmethod's first iteration uses,
     condensing, recovering the step): ``options`` (jit, compiler, jit_options) compiles and caches them as
-    solvers.compiled does an nlpsol; without jit they are interpreted."""
+    solvers.compiled does an nlpsol (beyond MAX_COMPILED instructions they are interpreted, and it says so on
+    stderr); without jit they are interpreted."""
 
     def __init__(self, tr, options: dict = None):
         self.G = self.check(tr)                  # (ng, nx): lbg - g moves by G Δx0
@@ -200,11 +202,15 @@ class RealTimeIteration:
         self.x0_rows = xrows[0]
         options = options or {}
 
-        def function(name, inputs, outputs):
-            f = compiled_function(name, inputs, outputs, options) if options.get('jit') else \
-                ca.Function(name, inputs, outputs, options)
-            return Buffered(f, dense=True)
-        self._prepare, self._expand = (function(*f) for f in self._functions())
+        functions = self._functions()
+        size = sum(ca.Function(*f).n_instructions() for f in functions)
+        jit = options.get('jit', False)
+        if jit and size > MAX_COMPILED:
+            print(f'[nmpc_ros] rti_split: its functions for N = {tr.N} have {size} instructions, more than the '
+                  f'{MAX_COMPILED} that compile in about a minute (condensing grows as N^2): interpreted, not '
+                  'compiled', file=sys.stderr, flush=True)
+        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit and size <= MAX_COMPILED
+                                                else ca.Function(*f), dense=True) for f in functions)
         self.status = None   # the last box QP's active set (warm start of the next)
         self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
         self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
