@@ -221,7 +221,10 @@ def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller
     stamps = stamps[stamps > stamps[0] + 1.0]  # after a second of warm-up
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 55.0 < rate < 61.0, rate
-    assert np.all(np.diff(stamps) < 0.0205)  # every step on the first state that was due: 10 or 20 ms apart
+    # every step on the first state that was due, 10 or 20 ms apart, but for a late step under load (one 40 ms gap
+    # in 1 of 7 runs and in a fresh-clone CI run on a slow machine: a state skipped, not a slower grid)
+    late = np.diff(stamps) >= 0.0205
+    assert late.sum() <= 2, np.diff(stamps)[late]
 
 
 def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
