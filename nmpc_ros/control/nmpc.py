@@ -85,14 +85,13 @@ class NMPC:
         """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
         step generated to C and loaded (nmpc_ros/codegen)."""
         backend, nlpsol_options = ('sqpmethod', merge(RTI_OPTIONS, options)) if self.rti else (self.backend, options)
-        if self.split:
-            RealTimeIteration.check(tr)  # refused before a solver is built (or compiled) for nothing
-            compile_options = {k: nlpsol_options.pop(k) for k in JIT_OPTIONS if k in nlpsol_options}
+        if self.split:  # (checked, and refused, before any solver is built; its nlpsol is never called)
+            split = RealTimeIteration(tr, {k: nlpsol_options.pop(k) for k in JIT_OPTIONS if k in nlpsol_options})
         solver = OCPSolver(tr, backend, nlpsol_options)
         if self.backend == 'codegen':
             solver.solver = library.load(solver.solver, tr, self.dt, nlpsol_options, self.cflags)
         elif self.split:
-            solver.split = RealTimeIteration(tr, compile_options)  # (its nlpsol is never called)
+            solver.split = split
         elif not self.rti:  # (one SQP iteration with a capped QP is bounded by itself)
             solver.solver = SolverProcess(solver.solver, self.deadline)
         return solver

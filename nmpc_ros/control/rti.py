@@ -203,14 +203,16 @@ class RealTimeIteration:
         options = options or {}
 
         functions = self._functions()
-        size = sum(ca.Function(*f).n_instructions() for f in functions)
+        plain = [ca.Function(*f) for f in functions]
+        size = sum(f.n_instructions() for f in plain)
         jit = options.get('jit', False)
         if jit and size > MAX_COMPILED:
             print(f'[nmpc_ros] rti_split: its functions for N = {tr.N} have {size} instructions, more than the '
                   f'{MAX_COMPILED} that compile in about a minute (condensing grows as N^2): interpreted, not '
                   'compiled', file=sys.stderr, flush=True)
-        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit and size <= MAX_COMPILED
-                                                else ca.Function(*f), dense=True) for f in functions)
+        jit = jit and size <= MAX_COMPILED
+        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else g, dense=True)
+                                       for f, g in zip(functions, plain))
         self.status = None   # the last box QP's active set (warm start of the next)
         self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
         self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
