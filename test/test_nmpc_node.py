@@ -329,3 +329,25 @@ def test_nmpc_node_is_a_lifecycle_node(ros, spawn):
     assert lifecycle(ros, Transition.TRANSITION_DEACTIVATE) == 'inactive'
     cmds, _ = drive(ros, tipped, 1.0)
     assert np.all(np.array(cmds[-20:]) == 0.0)
+
+
+def test_a_signal_during_a_lifecycle_configure_stops_the_node_cleanly_once_configured(ros, spawn):
+    """Ctrl-C while configure builds the controller (rti_split: over a second, from the cache) is not a stuck
+    callback: the node finishes configuring, then stops in order with exit code 0 (a fresh-clone CI saw the
+    runner cut it short, exit code 1, and close() fail on the half-made node)."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+    nmpc = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:autostart': 'false',
+                                                        'nmpc_node:solver': 'rti_split'}))
+    assert ros.spin_until(lambda: lifecycle(ros) == 'unconfigured', 30.0)
+    client = ros.node.create_client(ChangeState, '/nmpc_node/change_state')
+    assert ros.spin_until(client.service_is_ready, 10.0)
+    client.call_async(ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
+    ros.spin_for(0.3)
+    assert not nmpc.has_output('mode at'), nmpc.output  # still configuring
+    started = time.monotonic()
+    code = nmpc.interrupt(timeout=60.0)
+    print(f'\nexit code {code} {time.monotonic() - started:.2f} s after SIGINT')
+    assert code == 0, nmpc.output
+    assert nmpc.has_output('mode at'), nmpc.output  # configured, then stopped
+    assert 'failed' not in nmpc.output and 'Traceback' not in nmpc.output, nmpc.output

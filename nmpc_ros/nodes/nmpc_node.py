@@ -73,7 +73,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         ConfiguredNode.__init__(self, 'nmpc_node', settings.SCHEMA)
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
         self._answer_invalid_transitions()
-        self.loop, self.active = None, False
+        self.loop, self.active, self.building = None, False, False
         if self.p['autostart']:
             self.configure()  # a refused start-up raises here: exit code 2
             self.trigger_configure()
@@ -98,11 +98,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def on_configure(self, state) -> TransitionCallbackReturn:
         if self.loop is None:
+            self.building = True  # a signal meanwhile stops the node once this returns (runner)
             try:
                 self.configure()
             except (ValueError, FileNotFoundError) as e:
                 self.get_logger().error(f'configure failed: {e}')
                 return TransitionCallbackReturn.FAILURE
+            finally:
+                self.building = False
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state) -> TransitionCallbackReturn:
@@ -123,9 +126,15 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """Build the controller (solver compiled or loaded from the cache) and its topics and timers."""
         p = self.p
         self.model = problems.model_of(p)
-        self.loop = ControlLoop(self.model, p)
-        self.loop.warm_up()  # the first real step then takes as long as any other
-        self.io = robot_io.for_model(self.model)
+        loop = ControlLoop(self.model, p)
+        try:
+            loop.warm_up()  # the first real step then takes as long as any other
+            self.io = robot_io.for_model(self.model)
+            markers = Markers(config.resolve(p['mjcf']))
+        except BaseException:  # refused (or interrupted) before anything of ROS was made: nothing is left
+            loop.close()
+            raise
+        self.loop = loop
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
@@ -144,7 +153,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.cmd_msg = self.io.command(self.loop.safe, self.get_clock().now().to_msg())  # filled by each step
         self.pred_pub = self.create_publisher(JointTrajectory, '~/predicted_trajectory', DEPTH_1)
         self.pred_writer = None   # the predicted horizon's message, rewritten each step
-        self.markers = Markers(config.resolve(p['mjcf']))
+        self.markers = markers
         self.marker_pub = self.create_publisher(MarkerArray, '~/markers', DEPTH_1)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.lock = threading.RLock()   # the loop, stepped by the state thread and by executor callbacks

@@ -9,7 +9,8 @@ A callback that does not return (a solve stuck in C code) would keep that loop f
 and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
 thread of its own (through ``signal.set_wakeup_fd``, written by the C-level handler at once), which gives
 the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the node itself (``close``,
-node, context) and exits with code 1.
+node, context) and exits with code 1. A node still being built (its constructor, or a lifecycle configure
+while its ``building`` is true) is not cut short: the main thread stops it once that returns.
 """
 import os
 import signal
@@ -89,12 +90,13 @@ def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.E
     """Wait for SIGINT/SIGTERM (their numbers arrive on ``wake_read``) and give the main thread STOP_GRACE_S
     to stop the node (``finishing`` is set when it has begun to). If it has not begun, the node is stopped
     from here (``close``, the node, the context) and the process exits with code 1; while the node is
-    still being built (``built`` empty: e.g. a solver compiling) the main thread keeps its chance."""
+    still being built (``built`` empty, or its ``building`` true: e.g. a solver compiling in a lifecycle
+    configure) the main thread keeps its chance."""
     while os.read(wake_read, 1)[0] not in (signal.SIGINT, signal.SIGTERM):
         pass
     stop.set()  # (the Python-level handler has not run if the main thread is stuck in C code)
     while not finishing.wait(STOP_GRACE_S):
-        if built:
+        if built and not getattr(built[0], 'building', False):
             break
     else:
         return  # the main thread stops the node (its own teardown gets no deadline)
