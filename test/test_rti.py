@@ -131,16 +131,17 @@ def test_a_qp_the_pivoting_cannot_solve_goes_to_qpoases_and_gets_the_optimum_osq
 
 @pytest.mark.parametrize('robot', ['cartpole', 'quadrotor'])
 def test_the_stage_recursions_condense_as_the_dense_products_do(robot):
-    """The condensed QP of the stage recursions (rti.condense) against the dense computation from the same
-    Hessian and Jacobian: dX = JX^-1 (residual + G Δx0 - JU dU) by a triangular solve, Hc = T'H T with
-    T = [M; I], and its gradient terms; at random points and multipliers (two controls on the quadrotor)."""
+    """The condensed QP of the stage recursions (rti.condense, on the stages' own derivatives) against the dense
+    computation from the whole NLP's exact Hessian and Jacobian (CasADi's, of the transcription's NLP): dX =
+    JX^-1 (residual + G Δx0 - JU dU) by a triangular solve, Hc = T'H T with T = [M; I], and its gradient terms;
+    at random points and multipliers (two controls on the quadrotor)."""
     from scipy.linalg import solve_triangular
     p = settings.configured(robot, solver='rti_split', **{'solver_options.rti_split.jit': False})
     ctrl = NMPC(problems.model_of(p), p, p['horizon_steps'], p['dt'], p['method'])
     split, tr = ctrl.solver.split, ctrl.solver.transcription
     nlp, lam = tr.nlp, ca.SX.sym('lam', tr.lbg.size)
-    J_sp = ca.jacobian(nlp['g'], nlp['x']).sparsity()
-    H_sp = ca.hessian(nlp['f'] + ca.dot(lam, nlp['g']), nlp['x'])[0].sparsity()
+    derivatives = ca.Function('d', [nlp['x'], nlp['p'], lam], [ca.jacobian(nlp['g'], nlp['x']), ca.hessian(
+        nlp['f'] + ca.dot(lam, nlp['g']), nlp['x'])[0], ca.gradient(nlp['f'], nlp['x'])])
     g = ca.Function('g', [nlp['x'], nlp['p']], [nlp['g']])
     rng = np.random.default_rng(4)
     X, U = split.X, split.U
@@ -148,7 +149,8 @@ def test_the_stage_recursions_condense_as_the_dense_products_do(robot):
         w, lam_g = rng.normal(size=tr.lbw.size), rng.normal(size=tr.lbg.size)
         q = split.prepare(w, lam_g, tr.parameters(rng.normal(size=ctrl.model.nx), ctrl.N * ctrl.dt,
                                                    rng.normal(size=(ctrl.N + 1, ctrl.model.nx + ctrl.model.nu))))
-        J, H = ca.DM(J_sp, q.J).full(), ca.DM(H_sp, q.H).full()
+        J, H, grad = (v.full() for v in derivatives(q.w, q.p, lam_g))
+        grad = grad.ravel()
         rhs = np.column_stack([tr.lbg - g(q.w, q.p).full().ravel(), split.G, -J[:, U]])
         Z = solve_triangular(J[:, X], rhs, lower=True)
         d, D, M = Z[:, 0], Z[:, 1:1 + split.nx], Z[:, 1 + split.nx:]
@@ -161,7 +163,7 @@ def test_the_stage_recursions_condense_as_the_dense_products_do(robot):
         assert np.abs(q.d - d).max() < 1e-12 * (1 + np.abs(d).max())
         Hc = q.Hc - q.regularized * np.eye(U.size)   # (random multipliers: often lifted to positive definite)
         assert np.abs(Hc - T.T @ H @ T).max() < scale and np.abs(q.Hc - q.Hc.T).max() == 0
-        assert np.abs(q.c - T.T @ (H @ s + q.grad)).max() < 1e-12 * (1 + np.abs(q.c).max())
+        assert np.abs(q.c - T.T @ (H @ s + grad)).max() < 1e-12 * (1 + np.abs(q.c).max())
         assert np.abs(q.C - (H @ T)[X].T @ D).max() < 1e-12 * (1 + np.abs(q.C).max())
 
 
@@ -172,11 +174,9 @@ def test_problems_it_cannot_condense_are_refused():
         controller(state_bound_penalty=0.0)
 
 
-def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command(capfd):
-    # 4 s of an unstable pole: sensitivities beyond double precision; its functions (490k instructions) are
-    # beyond what jit compiles, and it says so
+def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_nan_command():
+    # 4 s of an unstable pole: sensitivities beyond double precision
     ctrl = controller(horizon_steps=80)
-    assert 'its functions for N = 80 have 489901 instructions' in capfd.readouterr().err
     x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
     x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
     failed = []

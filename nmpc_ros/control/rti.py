@@ -13,13 +13,15 @@ with its Hessian factored (made positive definite when it is not). Feedback, whe
 constraint, checked when built), one dense box-QP solve (block principal pivoting; qpOASES when that does
 not converge, as on an ill-conditioned Hc); the command is u_0 + dU_0. ``expand`` then
 recovers the whole step (w + dw and the QP's multipliers) for the prediction and the next linearization.
-Preparation and recovery are each one SX Function of the NLP (its derivatives, then condensing by the
-stage recursions of ``condense``, O(N² nx² nu) operations instead of the dense products' O(N³)), compiled
-once and cached with ``jit``.
+Preparation and recovery are each one MX Function of the NLP's stages (one stage's derivatives mapped over
+the N stages, then condensing by the stage recursions of ``condense``, O(N² nx² nu) operations instead of the
+dense products' O(N³)): their code grows with N, not N² (the whole NLP's derivatives as SX were 1.8 MB of
+machine code for the cart-pole, fetched again at each step). They are compiled once and cached with ``jit``.
 
-Needs a problem whose constraints are all equalities with one row per state variable (multiple shooting's
-initial state and dynamics x_{k+1} - F(x_k, u_k)), a cost that couples no two knots and unbounded states
-(soft state bounds): else ValueError. Condensing
+Needs multiple shooting on a fixed horizon: constraints that are all equalities with one row per state variable
+(the initial state and the dynamics x_{k+1} - F(x_k, u_k)), a cost that couples no two knots, unbounded states
+(soft state bounds), and an NLP that is the one of its stages (checked at a random point): else ValueError.
+Condensing
 suits short horizons of an unstable model: the cart-pole's state sensitivities grow about e^(6 t/s), and
 from N = 60 (3 s) the condensed Hessian is beyond double precision (not positive definite, then overflow:
 FloatingPointError, a failed step); N = 40 works. Longer horizons need a stage-wise (Riccati) QP solver.
@@ -36,13 +38,13 @@ import numpy as np
 from scipy.linalg import cho_solve
 
 from ..buffered import Buffered
+from ..ddp.casadi_derivatives import discrete_stage, stage_data_size, terminal_function
 from ..solvers import compiled_function
 
 TOL = 1e-10             # box-QP feasibility and sign tolerance (scaled by the data)
 REGULARIZATION = 1e-9   # a condensed Hessian that is not positive definite gets this (relative) lowest eigenvalue
 _libc = ctypes.CDLL(None)
 PIVOTING_ITER = 25      # block principal pivoting iterations before the QP goes to qpOASES
-MAX_COMPILED = 300_000  # instructions of both phases compiled with jit (cart-pole N = 40: 202k, ~35 s; 50: 266k)
 
 
 def box_qp(H, c, lo, hi, status=None, max_iter: int = 100, factor=None):
@@ -104,62 +106,52 @@ def qpoases(n: int) -> ca.Function:
                         {'printLevel': 'none', 'error_on_fail': False})
 
 
-def substitute(L: ca.SX, B: ca.SX) -> ca.SX:
-    """Z (n, m) with L Z = B for L (n, n) lower triangular with a structurally nonzero diagonal, by forward
-    substitution along L's nonzeros (as expressions: n rows of a few terms each for a stage-wise L)."""
-    rows, cols = L.sparsity().get_triplet()
-    below = [[] for _ in range(L.size1())]
-    for i, j in zip(rows, cols):
-        if j < i:
-            below[i].append(j)
-    Z = []
-    for i, js in enumerate(below):
-        z = B[i, :]
-        for j in js:
-            z = z - L[i, j] * Z[j]
-        Z.append(z / L[i, i])
-    return ca.vertcat(*Z)
+def _reversed(M: ca.MX, width: int) -> ca.MX:
+    """M's blocks of ``width`` columns in reverse order (mapaccum runs forward; the recursions run backward)."""
+    n = M.size2() // width
+    return M[:, [b * width + i for b in reversed(range(n)) for i in range(width)]]
 
 
-def condense(st: dict, G0) -> tuple:
-    """(d, D, M, Hc, c, C) of the condensed QP from the stage blocks ``st`` (RealTimeIteration.stages) and
-    dx_0's sensitivity G0 (nx, nx) to Δx0, by the stage recursions (O(N² nx² nu), not dense products):
-    the state sensitivities G_kj = dx_k/du_j (G_{j+1,j} = B_j, G_{k+1,j} = A_k G_kj), D_k = dx_k/dΔx0 and the
-    offsets d_k forward; backward P_N = Q_N, P_k = Q_k + A_k'P_{k+1}A_k, the cost-to-go of a state
-    deviation, with L_k = B_k'P_{k+1}A_k + S_k. Then Hc_ij = L_i G_ij (i > j), Hc_ii = B_i'P_{i+1}B_i + R_i,
-    C_j = L_j D_j and c_j = r_j + S_j d_j + B_j'λ_{j+1} (λ_N = Q_N d_N + q_N, λ_k = Q_k d_k + q_k +
-    A_k'λ_{k+1})."""
-    A, B, Q, S, R = st['A'], st['B'], st['Q'], st['S'], st['R']
-    N, nx, nu = len(A), A[0].size1(), B[0].size2()
-    d, D = [st['b_init']], [ca.SX(ca.DM(G0))]
-    for k in range(N):
-        d.append(ca.mtimes(A[k], d[k]) + st['b'][k])
-        D.append(ca.mtimes(A[k], D[k]))
-    G = {}
-    for j in range(N):
-        G[j + 1, j] = B[j]
-        for k in range(j + 1, N):
-            G[k + 1, j] = ca.mtimes(A[k], G[k, j])
-    P, lam = Q[N], ca.mtimes(Q[N], d[N]) + st['q'][N]
-    L, diagonal, c = [None] * N, [None] * N, [None] * N
-    for k in reversed(range(N)):
-        BP = ca.mtimes(B[k].T, P)
-        L[k], diagonal[k] = ca.mtimes(BP, A[k]) + S[k], ca.mtimes(BP, B[k]) + R[k]
-        c[k] = st['r'][k] + ca.mtimes(S[k], d[k]) + ca.mtimes(B[k].T, lam)
-        lam = ca.mtimes(Q[k], d[k]) + st['q'][k] + ca.mtimes(A[k].T, lam)
-        P = Q[k] + ca.mtimes(A[k].T, ca.mtimes(P, A[k]))
-    Hc = ca.SX(N * nu, N * nu)
-    M = ca.SX((N + 1) * nx, N * nu)
-    for j in range(N):
-        cols = slice(j * nu, (j + 1) * nu)
-        Hc[cols, cols] = 0.5 * (diagonal[j] + diagonal[j].T)
-        for k in range(j + 1, N + 1):
-            M[k * nx:(k + 1) * nx, cols] = G[k, j]
-            if k < N:
-                Hc[k * nu:(k + 1) * nu, cols] = block = ca.mtimes(L[k], G[k, j])
-                Hc[cols, k * nu:(k + 1) * nu] = block.T
-    C = ca.vertcat(*[ca.mtimes(L[j], D[j]) for j in range(N)])
-    return ca.vertcat(*d), ca.vertcat(*D), M, Hc, ca.vertcat(*c), C
+def condense(A, B, b, b_init, Q, S, R, q, r, QN, qN, G0) -> tuple:
+    """(d, D, M, Hc, c, C) of the condensed QP from the stage blocks (MX, horizontally concatenated over the
+    stages k < N: A, B (nx, N·nx), (nx, N·nu); b (nx, N); Q, S, R, q, r likewise; QN (nx, nx), qN (nx, 1);
+    b_init (nx, 1); G0 (nx, nx) dx_0's sensitivity to Δx0), by the stage recursions mapped over the stages
+    (code that grows with N, not N²; O(N² nx² nu) operations). Forward: the offsets d_{k+1} = A_k d_k + b_k,
+    D_{k+1} = A_k D_k (D_0 = G0) and the state sensitivities G_k = [dx_k/du_0 ... dx_k/du_{N-1}] (nx, N·nu),
+    G_{k+1} = A_k G_k + B_k in column block k. Backward, from P_N = QN, λ_N = QN d_N + qN: the cost-to-go of a
+    state deviation P_k = Q_k + A_k'P_{k+1}A_k, λ_k = Q_k d_k + q_k + A_k'λ_{k+1}, and L_k = B_k'P_{k+1}A_k +
+    S_k. Then row block i of Hc is L_i G_i below its diagonal, B_i'P_{i+1}B_i + R_i on it; C_j = L_j D_j and
+    c_j = r_j + S_j d_j + B_j'λ_{j+1}."""
+    nx, N = b.size1(), b.size2()
+    nu = B.size2() // N
+    nU = N * nu
+    Ak, Bk, bk, e = ca.SX.sym('A', nx, nx), ca.SX.sym('B', nx, nu), ca.SX.sym('b', nx), ca.SX.sym('e', 1, N)
+    dk, Dk, Gk = ca.SX.sym('d', nx), ca.SX.sym('D', nx, nx), ca.SX.sym('G', nx, nU)
+    Dn, Gn = ca.mtimes(Ak, Dk), ca.mtimes(Ak, Gk) + ca.kron(e, Bk)
+    forward = ca.Function('rti_forward', [dk, Dk, Gk, Ak, Bk, bk, e],
+                          [ca.mtimes(Ak, dk) + bk, Dn, Gn, Dn.T, Gn.T]).mapaccum('rti_forward', N, 3)
+    one_hot = ca.densify(ca.reshape(ca.DM.eye(N), 1, N * N))        # [e_0', ..., e_{N-1}']: stage k's column block
+    d1, D1, _, Dt, Mt = forward(b_init, G0, ca.DM.zeros(nx, nU), A, B, b, one_hot)
+    d = ca.horzcat(b_init, d1)                                      # (nx, N + 1)
+    Pk, lk, Qk, Sk, Rk, qk, rk = (ca.SX.sym(n, *shape) for n, shape in
+                                  (('P', (nx, nx)), ('lam', (nx, 1)), ('Q', (nx, nx)), ('S', (nu, nx)),
+                                   ('R', (nu, nu)), ('q', (nx, 1)), ('r', (nu, 1))))
+    BP = ca.mtimes(Bk.T, Pk)
+    backward = ca.Function('rti_backward', [Pk, lk, Ak, Bk, Qk, Sk, Rk, qk, rk, dk],
+                           [Qk + ca.mtimes(Ak.T, ca.mtimes(Pk, Ak)), ca.mtimes(Qk, dk) + qk + ca.mtimes(Ak.T, lk),
+                            ca.mtimes(BP, Ak) + Sk, ca.mtimes(BP, Bk) + Rk,
+                            rk + ca.mtimes(Sk, dk) + ca.mtimes(Bk.T, lk)]).mapaccum('rti_backward', N, 2)
+    _, _, Lr, diag_r, c_r = backward(QN, ca.mtimes(QN, d[:, N]) + qN, _reversed(A, nx), _reversed(B, nu),
+                                     _reversed(Q, nx), _reversed(S, nx), _reversed(R, nu), _reversed(q, 1),
+                                     _reversed(r, 1), _reversed(d[:, :N], 1))
+    Lall, diag, c = _reversed(Lr, nx), _reversed(diag_r, nu), _reversed(c_r, 1)
+    Gt = ca.horzcat(ca.DM.zeros(nU, nx), Mt[:, :(N - 1) * nx])       # G_i' (nU, nx) for i < N
+    Li, Di, Gi, diag_i = ca.SX.sym('L', nu, nx), ca.SX.sym('D', nx, nx), ca.SX.sym('Gt', nU, nx), ca.SX.sym('H', nu, nu)
+    rows = ca.Function('rti_rows', [Li, Di, Gi, diag_i, e],
+                       [ca.mtimes(Gi, Li.T), ca.kron(e.T, 0.5 * (diag_i + diag_i.T)), ca.mtimes(Li, Di).T]).map(N)
+    lower_t, diagonal_t, Ct = rows(Lall, ca.horzcat(G0, D1[:, :(N - 1) * nx]), Gt, diag, one_hot)
+    Hc = lower_t + lower_t.T + diagonal_t                           # (strictly lower) + (upper) + the blocks
+    return (ca.vec(d), ca.horzcat(ca.DM(G0).T, Dt).T, ca.horzcat(ca.DM.zeros(nU, nx), Mt).T, Hc, ca.vec(c), Ct.T)
 
 
 @dataclass
@@ -178,18 +170,16 @@ class Prepared:
     d: np.ndarray         # (nX,) dX = d + D Δx0 + M dU
     D: np.ndarray
     M: np.ndarray
-    H: np.ndarray         # (nnz,) the Lagrangian Hessian's nonzeros
-    grad: np.ndarray      # (nw,) cost gradient
-    J: np.ndarray         # (nnz,) the constraint Jacobian's nonzeros
+    blocks: np.ndarray    # the stage blocks A, B, Q, S, R, q, r, QN, qN packed (for the recovery)
     regularized: float    # added to Hc's diagonal to make it positive definite (0: none)
 
 
 class RealTimeIteration:
-    """Prepare/feedback of the RTI step of ``tr`` (a transcription). Its two phases beyond the QP are each one
-    SX Function of the NLP (the exact Lagrangian Hessian and the Jacobian sqpmethod's first iteration uses,
-    condensing, recovering the step): ``options`` (jit, compiler, jit_options) compiles and caches them as
-    solvers.compiled does an nlpsol (beyond MAX_COMPILED instructions they are interpreted, and it says so on
-    stderr); without jit they are interpreted."""
+    """Prepare/feedback of the RTI step of ``tr`` (a multiple-shooting transcription). Its two phases beyond the
+    QP are each one MX Function of the NLP's stages: the stage's exact Lagrangian Hessian, Jacobian and gradient
+    (those sqpmethod's first iteration uses on the same NLP) mapped over the stages, then condensing; and the
+    recovery of the step. ``options`` (jit, compiler, jit_options) compiles and caches them as
+    solvers.compiled does an nlpsol; without jit they are interpreted."""
 
     def __init__(self, tr, options: dict = None):
         self.G = self.check(tr)                  # (ng, nx): lbg - g moves by G Δx0
@@ -198,71 +188,113 @@ class RealTimeIteration:
         self.X, self.U = xrows.ravel(), urows.ravel()
         self.u0 = urows[0]
         self.lbu, self.ubu = tr.lbw[self.U], tr.ubw[self.U]   # (nU,) bounds of the controls
-        self.nx = tr.p_x0.numel()
+        self.nx, self.nu = tr.p_x0.numel(), urows.shape[1]
         self.x0_rows = xrows[0]
+        self.discrete = discrete_stage(tr.ocp, tr.integrate, tr.steps)
+        self.terminal = terminal_function(tr.ocp)
+        self.fg = self._fg()
+        self._same_nlp()
         options = options or {}
-
-        functions = self._functions()
-        plain = [ca.Function(*f) for f in functions]
-        size = sum(f.n_instructions() for f in plain)
         jit = options.get('jit', False)
-        if jit and size > MAX_COMPILED:
-            print(f'[nmpc_ros] rti_split: its functions for N = {tr.N} have {size} instructions, more than the '
-                  f'{MAX_COMPILED} that compile in about a minute (condensing grows as N^2): interpreted, not '
-                  'compiled', file=sys.stderr, flush=True)
-        jit = jit and size <= MAX_COMPILED
-        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else g, dense=True)
-                                       for f, g in zip(functions, plain))
+        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else ca.Function(*f),
+                                                dense=True) for f in self._functions())
         self.status = None   # the last box QP's active set (warm start of the next)
         self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
         self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
 
-    def stages(self, J, H, grad, residual) -> dict:
-        """The stage blocks of the linearized problem (lists over knots k, as expressions): dx_{k+1} = A_k dx_k
-        + B_k du_k + b_k from the constraint Jacobian J and residual lbg - g (dx_0 = b_init + G Δx0); cost
-        ½ dx'Q dx + du'S dx + ½ du'R du + q'dx + r'du per knot from the Hessian H and the gradient grad."""
-        (_, xrows), (_, urows) = self.tr._layout['x'], self.tr._layout['u']
-        x, u = [r.tolist() for r in xrows], [r.tolist() for r in urows]
-        row = [list(range(k * self.nx, (k + 1) * self.nx)) for k in range(len(x))]  # rows defining x_k
-        N = len(u)
-        return {'A': [-J[row[k + 1], x[k]] for k in range(N)], 'B': [-J[row[k + 1], u[k]] for k in range(N)],
-                'b': [residual[row[k + 1]] for k in range(N)], 'b_init': residual[row[0]],
-                'Q': [H[x[k], x[k]] for k in range(N + 1)], 'S': [H[u[k], x[k]] for k in range(N)],
-                'R': [H[u[k], u[k]] for k in range(N)], 'q': [grad[x[k]] for k in range(N + 1)],
-                'r': [grad[u[k]] for k in range(N)]}
+    def _knots(self, w, p) -> tuple:
+        """(X (nx, N+1), U (nu, N), the stage data R (·, N+1), h) of the NLP's w (nw,) and p (np,), MX."""
+        ocp, nx, N = self.tr.ocp, self.nx, self.tr.N
+        start = nx + 1 + (N + 1) * ocp.nr                # p = [x0; T; r_0 .. r_N; the cost weights]
+        R = ca.reshape(p[nx + 1:start], ocp.nr, N + 1)
+        if p.numel() > start:
+            R = ca.vertcat(R, ca.repmat(p[start:], 1, N + 1))
+        return (ca.reshape(w[self.X.tolist()], nx, N + 1), ca.reshape(w[self.U.tolist()], self.nu, N), R,
+                p[nx] / N)
+
+    def _fg(self) -> ca.Function:
+        """(w, p) -> (f, g) of the NLP from its stages: g = [x_0 - x0; x_{k+1} - F(x_k, u_k)], f = Σ q_k + Φ."""
+        tr, nx, N = self.tr, self.nx, self.tr.N
+        w, p = ca.MX.sym('w', tr.lbw.size), ca.MX.sym('p', tr.nlp['p'].numel())
+        X, U, R, h = self._knots(w, p)
+        x, u, r, hs = (ca.SX.sym(n, k) for n, k in (('x', nx), ('u', self.nu), ('r', stage_data_size(tr.ocp)),
+                                                     ('h', 1)))
+        interval = ca.Function('rti_interval', [x, u, r, hs], list(self.discrete(x, u, r, hs))).map(N)
+        F, q = interval(X[:, :N], U, R[:, :N], h)
+        g = ca.vertcat(X[:, 0] - p[:nx], ca.vec(X[:, 1:] - F))
+        return ca.Function('rti_fg', [w, p], [ca.sum2(q) + self.terminal(X[:, N], R[:, N])[0], g])
+
+    def _same_nlp(self):
+        """ValueError unless the stage functions give the transcription's own NLP (f and g at a random point)."""
+        tr = self.tr
+        rng = np.random.default_rng(0)
+        w, p = rng.normal(size=tr.lbw.size), rng.normal(size=tr.nlp['p'].numel())
+        p[self.nx] = 1.0 + abs(p[self.nx])   # the horizon T > 0
+        mine = [v.full().ravel() for v in self.fg(w, p)]
+        nlp = ca.Function('nlp', [tr.nlp['x'], tr.nlp['p']], [tr.nlp['f'], tr.nlp['g']])
+        theirs = [v.full().ravel() for v in nlp(w, p)]
+        if not all(np.allclose(a, b, rtol=1e-9, atol=1e-9) for a, b in zip(mine, theirs)):
+            raise ValueError(f'rti_split: the NLP of {tr.name} is not the one of its stages (x_k+1 = F(x_k, u_k) by '
+                             'the integrator, the running and terminal costs): it cannot be condensed stage by stage')
 
     def _functions(self) -> tuple:
-        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, D, M, the Hessian's and the
-        Jacobian's nonzeros, the cost gradient) and of rti_expand (those nonzeros and gradient, w, p, d, D, M,
-        Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g, the transcription's reader outputs there)."""
-        tr, X, U, nx = self.tr, self.X.tolist(), self.U.tolist(), self.nx
-        nlp = tr.nlp
-        w, p = nlp['x'], nlp['p']
-        nw, nU = w.numel(), len(U)
-        lam = ca.SX.sym('lam_g', nlp['g'].numel())
-        H = ca.hessian(nlp['f'] + ca.dot(lam, nlp['g']), w)[0]
-        grad, J = ca.gradient(nlp['f'], w), ca.jacobian(nlp['g'], w)
-        d, D, M, Hc, c, C = condense(self.stages(J, H, grad, ca.DM(tr.lbg) - nlp['g']), self.G[:nx])
-        nonzeros = [ca.vertcat(*H.nonzeros()), ca.vertcat(*J.nonzeros()), grad]
-        prepare = ('rti_prepare', [w, p, lam], [Hc, c, C, d, D, M] + nonzeros)
+        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, D, M, the stage blocks packed)
+        and of rti_expand (the stage blocks, w, p, d, D, M, Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g,
+        the transcription's reader outputs there)."""
+        tr, nx, nu, N = self.tr, self.nx, self.nu, self.tr.N
+        nw, ng, nU = tr.lbw.size, tr.lbg.size, self.U.size
+        w, p, lam_g = ca.MX.sym('w', nw), ca.MX.sym('p', tr.nlp['p'].numel()), ca.MX.sym('lam_g', ng)
+        X, U, R, h = self._knots(w, p)
+        x, u, xn, lam = ca.SX.sym('x', nx), ca.SX.sym('u', nu), ca.SX.sym('xn', nx), ca.SX.sym('lam', nx)
+        r, hs = ca.SX.sym('r', R.size1()), ca.SX.sym('h')
+        F, cost = self.discrete(x, u, r, hs)
+        z = ca.vertcat(x, u)
+        Hz = ca.hessian(cost - ca.dot(lam, F), z)[0]   # of the stage's Lagrangian (its row: x_{k+1} - F = 0)
+        gz, Fz = ca.gradient(cost, z), ca.jacobian(F, z)
+        stage = ca.Function('rti_stage', [x, u, xn, lam, r, hs],
+                            [Fz[:, :nx], Fz[:, nx:], F - xn, Hz[:nx, :nx], Hz[nx:, :nx], Hz[nx:, nx:], gz[:nx],
+                             gz[nx:]]).map(N)
+        A, B, b, Q, S, Rs, q, rs = stage(X[:, :N], U, X[:, 1:], ca.reshape(lam_g[nx:], nx, N), R[:, :N], h)
+        _, qN, QN = self.terminal(X[:, N], R[:, N])
+        d, D, M, Hc, c, C = condense(A, B, b, p[:nx] - X[:, 0], Q, S, Rs, q, rs, QN, qN, ca.DM(self.G[:nx]))
+        blocks = [A, B, Q, S, Rs, q, rs, QN, qN]
+        prepare = ('rti_prepare', [w, p, lam_g],
+                   [ca.densify(v) for v in (Hc, c, C, d, D, M, ca.vertcat(*[ca.vec(v) for v in blocks]))])
 
-        h, j, g0 = ca.SX.sym('h', H.nnz()), ca.SX.sym('j', J.nnz()), ca.SX.sym('grad', nw)
-        w0, p0 = ca.SX.sym('w', nw), ca.SX.sym('p', p.numel())
-        d0, D0, M0 = ca.SX.sym('d', d.numel()), ca.SX.sym('D', *D.shape), ca.SX.sym('M', *M.shape)
-        dx0, dU = ca.SX.sym('dx0', nx), ca.SX.sym('dU', nU)
-        Hm, Jm = ca.SX(H.sparsity(), h), ca.SX(J.sparsity(), j)
-        dw = ca.SX(nw, 1)
-        dw[X], dw[U] = d0 + ca.mtimes(D0, dx0) + ca.mtimes(M0, dU), dU
-        r = ca.mtimes(Hm, dw) + g0
-        # the QP's stationarity H dw + grad + J'lam_g + lam_x = 0, lam_x nonzero on active bounds only
-        back = list(range(len(X) - 1, -1, -1))   # JX' lam_g = -r_X is lower triangular in reverse order
-        lam_g = -substitute(Jm[:, X].T[back, back], r[X][back])[back]
-        lam_x = ca.SX(nw, 1)
-        lam_x[U] = -(r[U] + ca.mtimes(Jm[:, U].T, lam_g))
+        packed = ca.MX.sym('blocks', sum(v.numel() for v in blocks))
+        parts, at = [], 0
+        for v in blocks:
+            parts.append(ca.reshape(packed[at:at + v.numel()], v.shape))
+            at += v.numel()
+        A, B, Q, S, Rs, q, rs, QN, qN = parts
+        w0, p0 = ca.MX.sym('w', nw), ca.MX.sym('p', p.numel())
+        d0, D0, M0 = ca.MX.sym('d', d.numel()), ca.MX.sym('D', *D.shape), ca.MX.sym('M', *M.shape)
+        dx0, dU = ca.MX.sym('dx0', nx), ca.MX.sym('dU', nU)
+        dX = d0 + ca.mtimes(D0, dx0) + ca.mtimes(M0, dU)
+        Xd, Ud = ca.reshape(dX, nx, N + 1), ca.reshape(dU, nu, N)
+        # the QP's stationarity H dw + grad + J'lam_g + lam_x = 0 stage by stage, lam_x nonzero on controls only:
+        # lam_N = -r_xN, lam_k = A_k'lam_{k+1} - r_xk, lam_x,uk = B_k'lam_{k+1} - r_uk
+        Qk, Sk, Rk, qk, rk, dx, du = (ca.SX.sym(n, *shape) for n, shape in
+                                      (('Q', (nx, nx)), ('S', (nu, nx)), ('R', (nu, nu)), ('q', (nx, 1)),
+                                       ('r', (nu, 1)), ('dx', (nx, 1)), ('du', (nu, 1))))
+        residual = ca.Function('rti_residual', [Qk, Sk, Rk, qk, rk, dx, du],
+                               [ca.mtimes(Qk, dx) + ca.mtimes(Sk.T, du) + qk,
+                                ca.mtimes(Sk, dx) + ca.mtimes(Rk, du) + rk]).map(N)
+        rx, ru = residual(Q, S, Rs, q, rs, Xd[:, :N], Ud)
+        lam_N = -(ca.mtimes(QN, Xd[:, N]) + qN)
+        lk, Ak, Bk, rxk, ruk = (ca.SX.sym(n, *shape) for n, shape in
+                                (('lam', (nx, 1)), ('A', (nx, nx)), ('B', (nx, nu)), ('rx', (nx, 1)), ('ru', (nu, 1))))
+        adjoint = ca.Function('rti_adjoint', [lk, Ak, Bk, rxk, ruk],
+                              [ca.mtimes(Ak.T, lk) - rxk, ca.mtimes(Bk.T, lk) - ruk]).mapaccum('rti_adjoint', N, 1)
+        lam_r, lam_u = adjoint(lam_N, _reversed(A, nx), _reversed(B, nu), _reversed(rx, 1), _reversed(ru, 1))
+        order = np.argsort(np.concatenate([self.X, self.U])).tolist()   # w's rows from [X; U]
+        dw = ca.vertcat(dX, dU)[order]
+        lam_x = ca.vertcat(ca.DM.zeros(dX.numel()), ca.vec(_reversed(lam_u, 1)))[order]
+        lam_g1 = ca.vertcat(ca.vec(_reversed(lam_r, 1)), lam_N)
         w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
-        f1, g1 = ca.Function('fg', [w, p], [nlp['f'], nlp['g']])(w1, p1)
-        expand = ('rti_expand', [h, j, g0, w0, p0, d0, D0, M0, dx0, dU],
-                  [w1, lam_x, lam_g, p1, f1, g1, *tr.reader(w1, p1)])
+        f1, g1 = self.fg(w1, p1)
+        expand = ('rti_expand', [packed, w0, p0, d0, D0, M0, dx0, dU],
+                  [ca.densify(v) for v in (w1, lam_x, lam_g1, p1, f1, g1, *tr.reader(w1, p1))])
         return prepare, expand
 
     @staticmethod
@@ -305,6 +337,8 @@ class RealTimeIteration:
         if not (identity and np.all(stagewise) and np.array_equal(knot[h_rows], knot[h_cols]) and not np.any(G[nx:])):
             raise ValueError('rti_split: condensing needs stage-wise dynamics x_{k+1} = F(x_k, u_k) (multiple '
                              'shooting) and a cost that couples no two knots')
+        if not hasattr(tr, 'integrate') or tr._layout['T'].size:
+            raise ValueError(f'rti_split: condensing needs multiple shooting on a fixed horizon, not {tr.name}')
         return G
 
     def prepare(self, w, lam_g, p) -> Prepared:
@@ -312,7 +346,7 @@ class RealTimeIteration:
         p = np.array(p, float)
         x0 = w[self.x0_rows]
         p[:self.nx] = x0
-        Hc, c, C, d, D, M, h, jac, grad = self._prepare(w, p, lam_g)
+        Hc, c, C, d, D, M, blocks = self._prepare(w, p, lam_g)
         if not (np.all(np.isfinite(Hc)) and np.all(np.isfinite(c)) and np.all(np.isfinite(C))):
             raise FloatingPointError(f'condensing overflowed: the state sensitivities over {self.tr.N} intervals '
                                      'grow beyond floating point (an unstable model over a long horizon); use fewer '
@@ -326,8 +360,7 @@ class RealTimeIteration:
             L = np.linalg.cholesky(Hc)
         u = w[self.U]
         return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=L, c=c[:, 0], C=C, lo=self.lbu - u,
-                        hi=self.ubu - u, d=d[:, 0], D=D, M=M, H=h[:, 0], grad=grad[:, 0], J=jac[:, 0],
-                        regularized=regularized)
+                        hi=self.ubu - u, d=d[:, 0], D=D, M=M, blocks=blocks[:, 0], regularized=regularized)
 
     def feedback(self, q: Prepared, x0):
         """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
@@ -349,6 +382,6 @@ class RealTimeIteration:
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
         parameters p with x0, the NLP's cost f and constraints g (ng,) there, the transcription's ``read`` of
         w + dw); the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
-        w, lam_x, lam_g, p, f, g, *read = self._expand(q.H, q.J, q.grad, q.w, q.p, q.d, q.D, q.M,
+        w, lam_x, lam_g, p, f, g, *read = self._expand(q.blocks, q.w, q.p, q.d, q.D, q.M,
                                                        np.asarray(x0, float) - q.x0, dU)
         return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0], self.tr.values(read)

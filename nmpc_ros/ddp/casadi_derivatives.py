@@ -44,6 +44,14 @@ def running_cost(ocp):
     return L
 
 
+def discrete_stage(ocp, step, steps: int):
+    """(x, u, r, h) -> (F, q) as an expression builder: the state after one interval of h [s] with u held and
+    the interval's running cost, by the integrator ``step`` (integrators.get) in ``steps`` sub-steps, as the
+    shooting transcriptions discretize the OCP; r: the stage data (see stage_data_size)."""
+    L, f = running_cost(ocp), ocp.model.f
+    return lambda x, u, r, h: step(lambda y, v: (f(y, v), L(y, v, r)), x, u, h, steps)
+
+
 def terminal_function(ocp) -> ca.Function:
     """(x (nx,), r (stage data)) -> (Φ, ∂Φ/∂x (nx,), ∂²Φ/∂x² (nx, nx)); zeros when the OCP has no terminal
     cost."""
@@ -66,9 +74,8 @@ class CasadiDerivatives:
         nx, nu, nr = m.nx, m.nu, stage_data_size(ocp)
         self.N, self.nx, self.second_order = N, nx, second_order
         x, u, r, h = ca.SX.sym('x', nx), ca.SX.sym('u', nu), ca.SX.sym('r', nr), ca.SX.sym('h')
-        L, step = running_cost(ocp), integrators.get(integrator)
-        # (x, u, r, h) -> (F, q): the stage's state transition and cost
-        self._discrete = lambda x_, u_, r_, h_: step(lambda y, v: (m.f(y, v), L(y, v, r_)), x_, u_, h_, steps)
+        step = integrators.get(integrator)
+        self._discrete = discrete_stage(ocp, step, steps)  # (x, u, r, h) -> (F, q): the stage's transition and cost
         F, q = self._discrete(x, u, r, h)
         flow, _ = step(lambda x_, u_: (m.f(x_, u_), 0), x, u, h, steps)
         self._flow = Compiled(ca.Function('flow', [x, u, h], [flow]).map(N + 1), jit)  # N + 1 points a call
