@@ -43,9 +43,10 @@ def test_every_node_socket_is_bound_to_loopback(ros, tmp_path):
         ros.messages(Float64MultiArray, COMMANDS, 5, timeout=90.0)  # the nodes found each other and us
         pids = [launch.pid] + launch.track_children()
         assert len(pids) == 4, launch.output   # launcher, sim_node, planner_node, nmpc_node
-        for pid in pids:
+        for pid in pids:  # a node still starting up (the planner is not needed in setpoint mode) has none yet
+            assert ros.spin_until(lambda: any(proto.startswith('udp') for proto, _, _ in sockets(pid)), 60.0), \
+                (pid, sockets(pid), launch.output)
             bound = sockets(pid)
-            assert any(proto.startswith('udp') for proto, _, _ in bound), (pid, bound)
             outside = [s for s in bound if not s[1].is_loopback]
             assert not outside, f'pid {pid} bound to non-loopback addresses: {outside}'
     finally:
