@@ -19,11 +19,12 @@ def require_dense_inputs(function: ca.Function):
 
 def densified(function: ca.Function) -> ca.Function:
     """``function`` with dense outputs (generated code and buffers hold only structural nonzeros); itself if
-    they already are."""
+    they already are. It is called, never inlined: an MX function inlined into the wrapper would lose its
+    jit (a jit-compiled map of 40 stages took 1.1 ms a call that way instead of 0.1 ms)."""
     if all(function.sparsity_out(i).is_dense() for i in range(function.n_out())):
         return function
     args = function.mx_in()
-    return ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args)])
+    return ca.Function(function.name(), args, [ca.densify(o) for o in function.call(args, False, True)])
 
 
 class Buffered:
