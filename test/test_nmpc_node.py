@@ -217,7 +217,9 @@ def test_the_loop_steps_at_its_rate_on_a_grid_of_the_states_time(ros, controller
     every second one (50 Hz), as it did: a simulator in 2 ms ticks at 200 Hz (states 4 and 6 ms apart) was
     stepped at 100 Hz."""
     controller(rate=60.0, solver='rti_split')
-    stamps = np.unique(horizon_stamps(ros, 4.0))
+    with ros.record(DiagnosticArray, '/diagnostics') as diags:
+        stamps = np.unique(horizon_stamps(ros, 4.0))
+    assert not [s for _, d in diags for s in d.status if s.name == 'nmpc_node: rate']  # (below the states' rate)
     stamps = stamps[stamps > stamps[0] + 1.0]  # after a second of warm-up
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 55.0 < rate < 61.0, rate
@@ -232,9 +234,13 @@ def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
     a state again before the next one comes (it did: 236 steps on 187 states here, and `nmpc-ros launch` at rate
     200 on the sim's 100 Hz reported 139 Hz). Only a gap of 30 ms in this test's publishing lets it."""
     controller(rate=200.0, solver='rti_split')
-    stamps = horizon_stamps(ros, 3.0)[50:]  # after the warm-up
+    with ros.record(DiagnosticArray, '/diagnostics') as diags:
+        stamps = horizon_stamps(ros, 3.0)[50:]  # after the warm-up
     again = len(stamps) - len(set(stamps))  # (a state stepped again: the timer's, when none came for 30 ms)
     assert len(stamps) > 100 and again <= 0.03 * len(stamps), again
+    # nothing silently ignored: the rate asked for is not the one run, and /diagnostics says so
+    warned = [s.message for _, d in diags for s in d.status if s.name == 'nmpc_node: rate' and s.level == b'\x01']
+    assert warned and 'rate 200 Hz is above the rate of the states on /joint_states (100 Hz)' in warned[-1], warned
 
 
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller):

@@ -26,6 +26,7 @@ asked the planner for itself (at start-up, and again on ~/replan), a plan handed
 setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
 clients ask the planner for are answers to them, never commands to this controller.
 """
+import collections
 import gc
 import os
 import sys
@@ -61,6 +62,7 @@ STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding ste
 STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
 TIMER_MIN_PERIOD_S = 0.02  # [s] the timer (steps without a state, plan requests) runs at the rate, at most 50 Hz
 STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state thread to end
+STATE_RATE_SAMPLES = 50    # the states' rate (reported when the loop's rate is above it) from this many stamps
 REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
 GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
 
@@ -136,6 +138,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             raise
         self.loop = loop
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
+        self.state_stamps = collections.deque(maxlen=STATE_RATE_SAMPLES)  # [s] of the latest states
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
         self.last_step_wall, self.step_started, self.step_thread = time.monotonic(), None, None
@@ -213,6 +216,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.pending_plan, self.plan_requested_at = None, None
             self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
         self.state = (stamp, x, self.now())
+        self.state_stamps.append(stamp)
         if self.state[0] >= self.next_due - 1e-6:
             self.control_step(arrived)
 
@@ -462,16 +466,31 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if not self.lock.acquire(timeout=REPORT_WAIT_S):
             return  # a step that does not return (the watchdog reports it)
         try:
-            values = self.loop.report()
+            values, stamps = self.loop.report(), list(self.state_stamps)  # (the state thread appends under the lock)
         finally:
             self.lock.release()
         self._publish_diag(self.last_level, self.last_message, values)
+        self._report_rate(stamps)
         others = self.count_publishers(self.command_topic) - 1
         if others > 0:  # two controllers on one robot
             why = (f'{others} other publisher(s) on {self.command_topic}: another controller is commanding '
                    f'this robot')
             self._publish_diag('ERROR', why, {}, 'command topic')
             self.get_logger().error(why, throttle_duration_sec=5.0)
+
+    def _report_rate(self, stamps: list):
+        """WARN when the configured rate is above the states' rate (from their latest ``stamps`` [s]; the loop
+        steps each state once, so it runs at theirs): the parameter does not take the effect asked for."""
+        span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
+        if span <= 0:
+            return
+        states_hz = (len(stamps) - 1) / span
+        if self.p['rate'] > 1.05 * states_hz:
+            why = (f'rate {self.p["rate"]:g} Hz is above the rate of the states on {self.state_topic} '
+                   f'({states_hz:.0f} Hz): each state is stepped once, so the loop runs at {states_hz:.0f} Hz; '
+                   'raise the states\' rate (sim_node: publish_rate) or lower rate')
+            self._publish_diag('WARN', why, {'states_rate_hz': round(states_hz, 1)}, 'rate')
+            self.get_logger().warn(why, throttle_duration_sec=30.0)
 
     def _publish_diag(self, level, message, values, what='control'):
         values = dict(values, mode=self.p['mode'])
