@@ -135,6 +135,40 @@ def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller
     assert proc.proc.poll() is None
 
 
+def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller):
+    """tvlqr mode handed a 10 s plan on ~/plan (hanging rest: its TVLQR gains take about a second to build):
+    the states are stepped meanwhile, no gap between commands reaches the state timeout (0.2 s) and nothing
+    reports a stale state or a stalled loop; then the plan is followed. (A fresh-clone CI saw the loop stall
+    for 0.28 s on a 2 s plan's gains, built under the loop's lock, with both ERRORs.)"""
+    proc = controller(mode='tvlqr', startup_grace=0.0)
+    states, count = ros.publisher(JointState, '/joint_states', timeout=30.0), itertools.count()
+
+    def rest():   # stamped 10 ms apart, as a simulator's (unstamped states are stepped by the timer only)
+        msg = joint_state(['slider', 'hinge'], [0.0, 0.0], [0.0, 0.0])
+        msg.header.stamp.sec, ms = divmod(10 * next(count), 1000)
+        msg.header.stamp.nanosec = ms * 10 ** 6
+        states.publish(msg)
+    plan = JointTrajectory(joint_names=['slider', 'hinge'])
+    for k in range(1001):
+        point = JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0, 0.0], effort=[0.0])
+        point.time_from_start.sec, ms = divmod(10 * k, 1000)   # 10 ms apart
+        point.time_from_start.nanosec = ms * 10 ** 6
+        plan.points.append(point)
+    plans = ros.publisher(JointTrajectory, '/nmpc_node/plan', timeout=30.0)
+    ros.spin_for(1.0, every=rest, period=0.01)
+    with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as got:
+        plans.publish(plan)
+        ros.spin_until(lambda: proc.has_output('following a plan of 1001 points'), 30.0,
+                       every=rest, period=0.01)
+        ros.spin_for(0.5, every=rest, period=0.01)
+    assert proc.has_output('following a plan of 1001 points'), proc.output
+    gaps = np.diff([t for t, _ in cmds])
+    messages = [st.message for _, d in got for st in d.status if st.level == b'\x02']
+    print(f'\n{len(cmds)} commands, largest gap {1e3 * gaps.max():.0f} ms')
+    assert len(cmds) > 50 and gaps.max() < 0.2, gaps.max()
+    assert not [m for m in messages if 'stale state' in m or 'stalled' in m], messages
+
+
 def test_launch_refuses_bad_overrides_before_starting_anything(tmp_path):
     r = run(cli('launch', '--robot', 'cartpole', '--set', 'nmpc_node.wrap_angles=[elbow]', '--duration', 5),
             cwd=tmp_path, timeout=60.0)

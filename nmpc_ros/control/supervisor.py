@@ -153,13 +153,26 @@ class ControlLoop:
 
         Raises ValueError (and keeps the current plan) if it does not fit the model.
         """
+        self.use_plan(self.build_plan(t, x, u), start)
+
+    def build_plan(self, t, x, u) -> tuple:
+        """(PlanReference, its TVLQR in tvlqr mode, else None) of the plan (t, x, u) as ``set_plan`` takes it,
+        without changing the loop: the gains (~0.25 s for 2 s of plan) can be built while it steps.
+        Raises ValueError if the plan does not fit the model."""
         x, u = np.atleast_2d(x), np.atleast_2d(u)
         if x.shape[1] != self.model.nx or u.shape[1] != self.model.nu:
             raise ValueError(f'plan has {x.shape[1]} states and {u.shape[1]} controls, the model '
                              f'{self.model.nx} and {self.model.nu}')
         plan = PlanReference(t, x, u, u_end=equilibrium_control(self.model, x[-1], u[-1], self.u_lb, self.u_ub))
+        tvlqr = TVLQR(self.model, plan, self.v['tvlqr_Q'], self.v['tvlqr_R'], angles=self.angles) \
+            if self.mode == 'tvlqr' else None
+        return plan, tvlqr
+
+    def use_plan(self, built: tuple, start):
+        """Follow ``built`` (build_plan's) from absolute time ``start`` [s] on (None: from the next step's state)."""
+        plan, tvlqr = built
         if self.mode == 'tvlqr':
-            self.tvlqr = TVLQR(self.model, plan, self.v['tvlqr_Q'], self.v['tvlqr_R'], angles=self.angles)
+            self.tvlqr = tvlqr
         self.plan, self.plan_start = plan, start
         self.fallback, self.pending = None, None
         if self.nmpc:

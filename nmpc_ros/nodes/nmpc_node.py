@@ -63,6 +63,7 @@ STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the
 TIMER_MIN_PERIOD_S = 0.02  # [s] the timer (steps without a state, plan requests) runs at the rate, at most 50 Hz
 STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state thread to end
 STATE_RATE_SAMPLES = 50    # the states' rate (reported when the loop's rate is above it) from this many stamps
+MIN_RATE_INTERVALS = 10    # ... once this many intervals between them are known
 REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
 GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
 
@@ -112,6 +113,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         self.active = True
+        self.state_stamps.clear()  # (those of a busy configure are sparse: see _report_rate)
         self.get_logger().info('active: commanding')
         return TransitionCallbackReturn.SUCCESS
 
@@ -149,7 +151,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
-        self.pending_plan = None      # (t, x, u) received while holding: its clock starts with the commands
+        self.pending_plan = None      # ((t, x, u), built) received while holding: its clock starts with the commands
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
         self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
@@ -240,13 +242,19 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.accept(plan)
 
     def accept(self, plan):
-        """Follow ``plan`` from the next state on (building its gains may take a while: the plan's time
-        starts when it is first used), or from the first command when still holding."""
+        """Follow ``plan`` from the next state on (the plan's time starts when it is first used), or from the
+        first command when still holding. Its gains (TVLQR: ~0.25 s, more on a busy machine) are built
+        before the loop's lock is taken: the loop keeps stepping meanwhile (it stalled, with a stale-state
+        ERROR, while they were built under the lock)."""
+        try:
+            built = self.loop.build_plan(*plan)
+        except ValueError as e:
+            return self._reject_plan(str(e))
         with self.lock:
             if self.holding():
-                self.pending_plan = plan
+                self.pending_plan = (plan, built)
             else:
-                self.follow(plan, None)
+                self.follow(plan, built, None)
 
     def set_iteration_limit(self, key: str, value):
         started = time.monotonic()
@@ -279,12 +287,10 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         response.message = self.plan_problem
         return response
 
-    def follow(self, plan, start):
-        """Follow ``plan`` (t, x, u) from time ``start`` [s] on (None: from the next step's state), or say why not."""
-        try:
-            self.loop.set_plan(*plan, start)
-        except ValueError as e:
-            return self._reject_plan(str(e))
+    def follow(self, plan, built, start):
+        """Follow ``plan`` (t, x, u), ``built`` by the loop (ControlLoop.build_plan), from time ``start`` [s] on
+        (None: from the next step's state)."""
+        self.loop.use_plan(built, start)
         when = 'the next state on' if start is None else f't = {start:.3f} s'
         message = f'following a plan of {len(plan[0])} points over {plan[0][-1]:.3f} s from {when}'
         self._publish_diag('OK', message, {})
@@ -363,7 +369,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.get_logger().warn(f'{STALL_ENV}: this step blocks for ever (test hook)')
             threading.Event().wait()
         if self.pending_plan is not None and not holding:
-            self.follow(self.pending_plan, None)   # from the next state on: building TVLQR gains takes time
+            self.follow(*self.pending_plan, None)   # from the next state on
             self.pending_plan = None
             self.last_step_clock = self.now()
             return
@@ -479,12 +485,15 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.get_logger().error(why, throttle_duration_sec=5.0)
 
     def _report_rate(self, stamps: list):
-        """WARN when the configured rate is above the states' rate (from their latest ``stamps`` [s]; the loop
-        steps each state once, so it runs at theirs): the parameter does not take the effect asked for."""
-        span = stamps[-1] - stamps[0] if len(stamps) > 1 else 0.0
-        if span <= 0:
+        """WARN when the configured rate is above the states' rate (the loop steps each state once, so it runs
+        at theirs): the parameter does not take the effect asked for. The states' rate is that of the shortest
+        interval between the latest ``stamps`` [s] received while active: a state that came while the node was
+        busy is skipped for the newest one (no lower estimate from those)."""
+        intervals = np.diff(stamps)
+        intervals = intervals[intervals > 0]
+        if not self.active or intervals.size < MIN_RATE_INTERVALS:
             return
-        states_hz = (len(stamps) - 1) / span
+        states_hz = 1.0 / intervals.min()
         if self.p['rate'] > 1.05 * states_hz:
             why = (f'rate {self.p["rate"]:g} Hz is above the rate of the states on {self.state_topic} '
                    f'({states_hz:.0f} Hz): each state is stepped once, so the loop runs at {states_hz:.0f} Hz; '
