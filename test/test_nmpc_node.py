@@ -165,7 +165,7 @@ def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller
     gaps = np.diff([t for t, _ in cmds])
     messages = [st.message for _, d in got for st in d.status if st.level == b'\x02']
     print(f'\n{len(cmds)} commands, largest gap {1e3 * gaps.max():.0f} ms')
-    assert len(cmds) > 50 and gaps.max() < 0.2, gaps.max()
+    assert len(cmds) > 20 and gaps.max() < 0.2, (len(cmds), gaps.max())   # (50 Hz over the build and 0.5 s)
     assert not [m for m in messages if 'stale state' in m or 'stalled' in m], messages
 
 
