@@ -14,6 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from nmpc_ros.nodes.messages import duration_msg, time_msg
 from rosproc import CARTPOLE_YAML, Process, cli, node_argv, run
 
 COMMANDS = '/effort_controller/commands'
@@ -145,15 +146,12 @@ def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller
 
     def rest():   # stamped 10 ms apart, as a simulator's (unstamped states are stepped by the timer only)
         msg = joint_state(['slider', 'hinge'], [0.0, 0.0], [0.0, 0.0])
-        msg.header.stamp.sec, ms = divmod(10 * next(count), 1000)
-        msg.header.stamp.nanosec = ms * 10 ** 6
+        msg.header.stamp = time_msg(0.01 * next(count))
         states.publish(msg)
     plan = JointTrajectory(joint_names=['slider', 'hinge'])
     for k in range(1001):
-        point = JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0, 0.0], effort=[0.0])
-        point.time_from_start.sec, ms = divmod(10 * k, 1000)   # 10 ms apart
-        point.time_from_start.nanosec = ms * 10 ** 6
-        plan.points.append(point)
+        plan.points.append(JointTrajectoryPoint(positions=[0.0, 0.0], velocities=[0.0, 0.0], effort=[0.0],
+                                                time_from_start=duration_msg(0.01 * k)))   # 10 ms apart
     plans = ros.publisher(JointTrajectory, '/nmpc_node/plan', timeout=30.0)
     ros.spin_for(1.0, every=rest, period=0.01)
     with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as got:
