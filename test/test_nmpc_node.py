@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -136,17 +137,24 @@ def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller
     assert proc.proc.poll() is None
 
 
-def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller):
+@pytest.mark.parametrize('sim_time', [False, True])
+def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller, sim_time):
     """tvlqr mode handed a 10 s plan on ~/plan (hanging rest: its TVLQR gains take about a second to build):
     the states are stepped meanwhile, no gap between commands reaches the state timeout (0.2 s) and nothing
     reports a stale state or a stalled loop; then the plan is followed. (A fresh-clone CI saw the loop stall
-    for 0.28 s on a 2 s plan's gains, built under the loop's lock, with both ERRORs.)"""
-    proc = controller(mode='tvlqr', startup_grace=0.0)
+    for 0.28 s on a 2 s plan's gains, built under the loop's lock, with both ERRORs.) With sim time, as
+    beside the simulator, /clock goes on meanwhile too: the gains are not built on the executor's thread,
+    which advances the node's clock (built there, the clock stood still and, once it caught up, the states
+    looked 0.3-0.5 s old: a stale-state ERROR at each plan's arrival in the launch's tvlqr mode)."""
+    proc = controller(mode='tvlqr', startup_grace=0.0, **({'use_sim_time': 'true'} if sim_time else {}))
     states, count = ros.publisher(JointState, '/joint_states', timeout=30.0), itertools.count()
+    clock = ros.publisher(Clock, '/clock') if sim_time else None
 
     def rest():   # stamped 10 ms apart, as a simulator's (unstamped states are stepped by the timer only)
         msg = joint_state(['slider', 'hinge'], [0.0, 0.0], [0.0, 0.0])
         msg.header.stamp = time_msg(0.01 * next(count))
+        if clock:
+            clock.publish(Clock(clock=msg.header.stamp))
         states.publish(msg)
     plan = JointTrajectory(joint_names=['slider', 'hinge'])
     for k in range(1001):

@@ -27,6 +27,7 @@ setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R,
 clients ask the planner for are answers to them, never commands to this controller.
 """
 import collections
+import concurrent.futures
 import gc
 import os
 import sys
@@ -152,6 +153,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
         self.pending_plan = None      # ((t, x, u), built) received while holding: its clock starts with the commands
+        self.plans_building = 0       # plans whose gains are being built (plan_builder): each counts as pending
+        self.timeline = 0             # counts the state's time going back (a restarted simulator)
+        self.plan_builder = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='nmpc_plan')
 
         self.cmd_pub = self.create_publisher(self.io.command_type, self.io.command_topic, DEPTH_1)
         self.command_topic = self.cmd_pub.topic_name   # resolved: /effort_controller/commands, /robot1/...
@@ -216,6 +220,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                                    (', with a new plan' if self.loop.needs_plan else ''))
             self.loop.restart()
             self.pending_plan, self.plan_requested_at = None, None
+            self.timeline += 1   # (a plan being built for the old time line is dropped)
             self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
         self.state = (stamp, x, self.now())
         self.state_stamps.append(stamp)
@@ -243,15 +248,35 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def accept(self, plan):
         """Follow ``plan`` from the next state on (the plan's time starts when it is first used), or from the
-        first command when still holding. Its gains (TVLQR: ~0.25 s, more on a busy machine) are built
-        before the loop's lock is taken: the loop keeps stepping meanwhile (it stalled, with a stale-state
-        ERROR, while they were built under the lock)."""
+        first command when still holding. Its gains (TVLQR: ~0.25 s for 2 s of plan, more on a busy machine)
+        are built on a thread of their own (plan_builder), then installed under the loop's lock: neither the
+        loop (it stalled while they were built under the lock) nor the executor waits for them. The
+        executor advances the node's clock from /clock (use_sim_time): built on its thread, they stopped
+        the clock, and once it caught up the states taken meanwhile looked 0.3-0.5 s old (stale-state ERROR)."""
+        with self.lock:
+            self.plans_building += 1
+            timeline = self.timeline
+        self.plan_builder.submit(self._build_and_follow, plan, timeline)
+
+    def _build_and_follow(self, plan, timeline: int):
+        """(plan_builder's thread) build ``plan``'s gains and follow it, unless the state's time went back
+        meanwhile (a restarted simulator: the loop asks for a new plan)."""
+        built, why = None, None
         try:
             built = self.loop.build_plan(*plan)
         except ValueError as e:
-            return self._reject_plan(str(e))
+            why = str(e)
+        except Exception as e:   # (a thread's exception is otherwise lost in its future)
+            why = f'building its gains failed: {type(e).__name__}: {e}'
+        if why:
+            self._reject_plan(why)
         with self.lock:
-            if self.holding():
+            self.plans_building -= 1
+            if built is None:
+                return
+            if timeline != self.timeline:
+                self.get_logger().warn('dropped a plan built for the time line before the simulator restarted')
+            elif self.holding():
                 self.pending_plan = (plan, built)
             else:
                 self.follow(plan, built, None)
@@ -345,7 +370,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if not self.lock.acquire(blocking=False):
             return  # a step is running on the state thread
         try:
-            if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None:
+            if self.loop.needs_plan and self.loop.plan is None and self.pending_plan is None \
+                    and not self.plans_building:
                 self.request_plan()
             # no state has triggered a step for 1.5 of the timer's periods (not the rate's: with states slower
             # than the rate, it would step each state again before the next one came)
@@ -456,6 +482,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """Stop the state and watchdog threads and the solver process (runner calls this before the node is
         destroyed)."""
         if self.loop is not None:
+            self.plan_builder.shutdown(cancel_futures=True)   # (waits for a build in progress)
             stuck = not self.state_sub.close(STATE_THREAD_STOP_S)
             self.watchdog_stop.set()
             self.watchdog.join(2.0)
