@@ -114,7 +114,7 @@ def test_plan_modes_wait_for_a_plan():
 
 
 def test_a_failed_solve_falls_back_to_the_previous_solution_then_to_safe_and_restarts_cold():
-    loop = safe_loop()
+    loop = safe_loop(solver='fatrop')   # (replaced below by one limited to an iteration)
     good = loop.step(0.0, np.zeros(4), 0.0, 0.0)
     assert good.level == 'OK'
     solver = loop.nmpc.solver
@@ -247,7 +247,7 @@ def test_an_iteration_limit_changes_while_running_without_a_compile():
     """Issue 8.4: the JIT solver is rebuilt in the background with the new limit (its objects come from
     ccache: seconds, no compile) and used from the next step once ready; other options are refused."""
     import threading
-    loop = safe_loop()
+    loop = safe_loop(solver='fatrop')
     x = np.array([0.0, 0.4, 0.0, 0.0])
     assert loop.step(0.0, x, 0.0, 0.0).iterations > 3
     ready, outcome = threading.Event(), []

@@ -30,7 +30,7 @@ STALL = np.array([0.4620785569118053, 4.626661303674107, -0.769112892697518, 4.3
 
 @pytest.fixture(scope='module')
 def loop():
-    p = settings.configured('cartpole')  # fatrop, JIT, max_iter 50; deadline: state_timeout = 0.2 s
+    p = settings.configured('cartpole', solver='fatrop')  # JIT, max_iter 50; deadline: state_timeout = 0.2 s
     loop = ControlLoop(problems.model_of(p), p)
     loop.warm_up()
     yield loop

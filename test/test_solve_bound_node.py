@@ -28,7 +28,7 @@ def test_the_node_keeps_stepping_through_solves_that_never_return(ros, spawn):
     """Fed STALL (from which fatrop never returns), every step is abandoned at its deadline: the node keeps
     commanding (the safe value, ERROR "abandoned"), its watchdog never reports a stalled loop, and from
     hanging rest it solves and commands again; then Ctrl-C stops it cleanly."""
-    nmpc = spawn(node_argv('nmpc_node', CARTPOLE_YAML))
+    nmpc = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:solver': 'fatrop'}))  # (its full solves)
     pub = ros.publisher(JointState, STATES, timeout=30.0)
     stall = joint_state(STALL)
     with ros.record(Float64MultiArray, COMMANDS) as cmds, ros.record(DiagnosticArray, '/diagnostics') as diags:

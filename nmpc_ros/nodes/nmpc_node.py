@@ -56,6 +56,7 @@ from .configured_node import DEPTH_1, ConfiguredNode
 from .dedicated import DedicatedSubscription
 from .markers import Markers
 from .messages import TrajectoryWriter, diagnostics, time_msg, trajectory_arrays
+from .priority import renice
 from .runner import main_for
 
 RCLError = rclpy_implementation.RCLError
@@ -130,6 +131,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def configure(self):
         """Build the controller (solver compiled or loaded from the cache) and its topics and timers."""
         p = self.p
+        refused = renice(p['nice']) if p['nice'] else None  # before the solver process and the loop's threads start
+        if refused:
+            self.get_logger().warn(refused)
         self.model = problems.model_of(p)
         loop = ControlLoop(self.model, p)
         try:
@@ -192,7 +196,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                                                    DEPTH_1, 'nmpc_state', self.lock)
             self.state_topic = self.state_sub.topic_name
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
-                               f'N = {p["horizon_steps"]}, dt = {p["dt"]} s')
+                               f'N = {p["horizon_steps"]}, dt = {p["dt"]} s; nice {os.getpriority(os.PRIO_PROCESS, 0)}')
 
     # -- inputs ---------------------------------------------------------------------------------------
     def now(self) -> float:

@@ -1,0 +1,45 @@
+"""nmpc_node's scheduling priority (parameter ``nice``, nodes/priority.py) as a real process: its threads
+and its solver process run at the nice it is given, and a priority it may not take is refused with a
+WARN that says why, while it commands as usual."""
+import os
+import shutil
+import subprocess
+
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from rosproc import CARTPOLE_YAML, node_argv
+
+COMMANDS = '/effort_controller/commands'
+
+
+def nice_of(pid: int) -> dict:
+    """{task id: nice} of every thread of process ``pid`` (/proc/<pid>/task/<tid>/stat, field 19)."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with open(f'/proc/{pid}/task/{tid}/stat') as f:
+            out[int(tid)] = int(f.read().rsplit(')', 1)[1].split()[16])
+    return out
+
+
+def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
+    node = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:nice': -5}))  # fatrop: a solver process
+    ros.messages(Float64MultiArray, COMMANDS, 1, timeout=60.0)
+    node.wait_for_output(r'nice -5', timeout=30.0)
+    children = [int(c) for c in subprocess.run(['pgrep', '-P', str(node.proc.pid)], capture_output=True,
+                                               text=True).stdout.split()]
+    assert children, 'the fatrop controller solves in a child process'
+    threads = {pid: nice_of(pid) for pid in [node.proc.pid, *children]}
+    assert len(threads[node.proc.pid]) > 3 and all(n == -5 for t in threads.values() for n in t.values()), threads
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None or os.geteuid() != 0,
+                    reason='needs root and setpriv (util-linux) to start the node without CAP_SYS_NICE')
+def test_a_nice_the_node_may_not_take_is_refused_with_a_warning(ros, spawn):
+    node = spawn(['setpriv', '--bounding-set', '-sys_nice', '--inh-caps', '-sys_nice'] +
+                 node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:solver': 'rti_split'}))
+    ros.messages(Float64MultiArray, COMMANDS, 1, timeout=60.0)
+    node.wait_for_output(r'mode at 50.0 Hz', timeout=30.0)
+    assert node.has_output(r'\[WARN\].*nice -10 refused \(Permission denied: it needs CAP_SYS_NICE'), node.output
+    assert node.has_output(r'nice 0$|nice 0\n'), node.output
+    assert set(nice_of(node.proc.pid).values()) == {0}
