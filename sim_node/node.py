@@ -9,6 +9,7 @@ paced by ``real_time_factor``. A diff-drive base also publishes odom (nav_msgs/O
 child base_link) and takes cmd_vel (geometry_msgs/TwistStamped, or Twist with cmd_vel_stamped false),
 turned into wheel speeds by the core; the same timeout and bad-input rules as the effort commands.
 """
+import os
 import threading
 
 from geometry_msgs.msg import WrenchStamped
@@ -21,6 +22,7 @@ from nmpc_ros.config import Param, non_negative, positive, resolve
 from nmpc_ros.nodes.configured_node import DEPTH_1, ConfiguredNode
 from nmpc_ros.nodes.messages import time_msg
 from nmpc_ros.nodes.runner import main_for
+from nmpc_ros.priority import NICE, set_priority
 from nmpc_ros.throttle import Throttle
 
 from . import mobile
@@ -42,12 +44,14 @@ SCHEMA = [
     Param('push_duration', 'float', 0.2, 'how long a ~/push acts [s]', positive),
     Param('hold_until_command', 'bool', False, 'keep the robot at its initial state (time running) until the first '
           'command that is not all zeros (a launch clamp: a flying robot does not fall while its controller starts)'),
+    NICE,   # the simulator stands in for the robot and its driver: a busy machine must not starve its states
 ] + mobile.SCHEMA
 
 class SimNode(ConfiguredNode):
     def __init__(self):
         super().__init__('sim_node', SCHEMA)
         p = self.p
+        set_priority(self, p['nice'])   # before its loop's thread starts
         self.sim = Simulator(resolve(p['mjcf']), p['initial_qpos'], p['initial_qvel'], p['command_timeout'],
                              {b: float(f) for b, f in p['body_mass_scale'].items()}, p['initial_pose'])
         self.publish_period = 1.0 / p['publish_rate']
@@ -73,7 +77,7 @@ class SimNode(ConfiguredNode):
         self.thread.start()
         self.get_logger().info(
             f'{p["mjcf"]}: joints {", ".join(self.sim.joint_names)}, actuators {", ".join(self.sim.actuator_names)}, '
-            f'timestep {self.sim.timestep} s, real_time_factor {p["real_time_factor"]}')
+            f'timestep {self.sim.timestep} s, real_time_factor {p["real_time_factor"]}; nice {os.getpriority(os.PRIO_PROCESS, 0)}')
 
     def loop(self):
         while self.running:

@@ -1,12 +1,14 @@
-"""nmpc_node's scheduling priority (parameter ``nice``, nodes/priority.py) as a real process: its threads
-and its solver process run at the nice it is given, and a priority it may not take is refused with a
-WARN that says why, while it commands as usual."""
+"""The nodes' scheduling priority (parameter ``nice``, nmpc_ros/priority.py) as real processes: nmpc_node's
+threads and its solver process, and sim_node's threads, run at the nice they are given, and a priority a
+node may not take is refused with a WARN that says why, while it commands as usual."""
 import os
 import shutil
 import subprocess
 
 import pytest
 from std_msgs.msg import Float64MultiArray
+
+from sensor_msgs.msg import JointState
 
 from rosproc import CARTPOLE_YAML, node_argv
 
@@ -31,6 +33,14 @@ def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
     assert children, 'the fatrop controller solves in a child process'
     threads = {pid: nice_of(pid) for pid in [node.proc.pid, *children]}
     assert len(threads[node.proc.pid]) > 3 and all(n == -5 for t in threads.values() for n in t.values()), threads
+
+
+def test_the_simulators_threads_run_at_its_nice(ros, spawn):
+    sim = spawn(node_argv('sim_node', CARTPOLE_YAML, {'sim_node:nice': -3}))
+    ros.messages(JointState, '/joint_states', 1, timeout=60.0)
+    sim.wait_for_output(r'nice -3', timeout=30.0)
+    threads = nice_of(sim.proc.pid)
+    assert len(threads) > 3 and set(threads.values()) == {-3}, threads
 
 
 @pytest.mark.skipif(shutil.which('setpriv') is None or os.geteuid() != 0,

@@ -4,6 +4,7 @@ import numpy as np
 
 from .. import config, problems
 from ..config import Param, ParameterError, non_negative, one_of, positive
+from ..priority import NICE
 from ..solvers import SOLVERS
 from ..transcription import METHODS
 
@@ -61,9 +62,7 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('diagnostics_rate', 'float', 2.0, '/diagnostics summaries per second', positive),
     Param('autostart', 'bool', True, 'configure and activate at start (false: wait for a lifecycle manager, '
           'e.g. ros2 lifecycle set /nmpc_node configure, then activate)'),
-    Param('nice', 'int', -10, 'scheduling priority (Linux nice, -20 ... 19) of the node\'s threads and its solver '
-          'process, set at configure; below 0 needs CAP_SYS_NICE (else WARN, and the priority is kept); 0: keep it',
-          lambda v: None if -20 <= v <= 19 else 'must be in -20 ... 19'),
+    NICE,
     Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
           'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
 ]

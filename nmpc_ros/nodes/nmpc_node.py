@@ -48,6 +48,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from .. import config, problems
+from ..priority import set_priority
 from ..control import settings
 from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
@@ -56,7 +57,6 @@ from .configured_node import DEPTH_1, ConfiguredNode
 from .dedicated import DedicatedSubscription
 from .markers import Markers
 from .messages import TrajectoryWriter, diagnostics, time_msg, trajectory_arrays
-from .priority import renice
 from .runner import main_for
 
 RCLError = rclpy_implementation.RCLError
@@ -131,9 +131,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def configure(self):
         """Build the controller (solver compiled or loaded from the cache) and its topics and timers."""
         p = self.p
-        refused = renice(p['nice']) if p['nice'] else None  # before the solver process and the loop's threads start
-        if refused:
-            self.get_logger().warn(refused)
+        set_priority(self, p['nice'])  # before the solver process and the loop's threads start
         self.model = problems.model_of(p)
         loop = ControlLoop(self.model, p)
         try:

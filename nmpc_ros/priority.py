@@ -1,14 +1,27 @@
 """The scheduling priority (Linux nice) of a node's threads and of the processes they start.
 
-On a busy machine the kernel shares a CPU between the control step (or its solver process) and any other
-runnable task in slices: a 5 ms solve beside a busy-looping process took 10-20 ms. A lower nice value gives
+On a busy machine the kernel shares a CPU between the node's tasks and any other runnable one in slices:
+beside a process keeping a core busy, the cart-pole's fatrop solves took 11-18 ms median instead of 8, and
+the simulator's states came in bursts after gaps of 0.3 s (a stale-state ERROR). A lower nice value gives
 the node's tasks the larger share and the earlier wake-up. Below 0 it needs CAP_SYS_NICE or an RLIMIT_NICE
 that allows it (e.g. ``@realtime - nice -10`` in /etc/security/limits.conf).
 """
 import os
 from typing import Optional
 
+from .config import Param
+
 THREADS = '/proc/self/task'
+NICE = Param('nice', 'int', -10, 'scheduling priority (Linux nice, -20 ... 19) of the node\'s threads and the '
+             'processes they start, set at start-up; below 0 needs CAP_SYS_NICE (else WARN, and the priority is '
+             'kept); 0: keep it', lambda v: None if -20 <= v <= 19 else 'must be in -20 ... 19')
+
+
+def set_priority(node, nice: int):
+    """``renice(nice)`` for ``node``'s process, a refusal logged as a WARN (0: nothing is changed)."""
+    refused = renice(nice) if nice else None
+    if refused:
+        node.get_logger().warn(refused)
 
 
 def renice(nice: int) -> Optional[str]:
