@@ -132,10 +132,13 @@ def test_a_failed_solve_falls_back_to_the_previous_solution_then_to_safe_and_res
     assert again.level == 'OK' and np.any(again.u != 0)
 
 
-def test_a_40_newton_push_never_makes_the_controller_give_up():
+@pytest.mark.parametrize('solver', ['fatrop', 'rti_split'])
+def test_a_40_newton_push_never_makes_the_controller_give_up(solver):
     """Issue 7.3: after a 40 N push the controller keeps commanding (cold restarts after failed solves)
-    and swings the pole back up, the cart staying near the track (no end stops are relied on)."""
-    p = nmpc_params()
+    and swings the pole back up, the cart staying near the track (no end stops are relied on). rti_split:
+    condensing around the spinning pole's warm start overflows, and the step prepares from the cold guess
+    (it held the warm start's -20 N instead, and the cart hit the end stop at 2.27 m)."""
+    p = nmpc_params(solver=solver)
     loop = ControlLoop(problems.model_of(p), p)
     t, x, u = closed_loop(loop, 16.0, push=(8.0, 40.0), allow_errors=True)
     assert upright_after(t, x) is not None and upright_after(t, x) < 14.0

@@ -179,12 +179,15 @@ def test_a_horizon_too_long_to_condense_fails_its_steps_with_the_reason_never_a_
     ctrl = controller(horizon_steps=80)
     x = np.array([0.0, math.pi - 0.3, 0.0, 0.0])
     x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (81, 1)), np.zeros((81, 1))
-    failed = []
+    failed, cold = [], []   # (a step whose warm start does not condense prepares from the cold guess: a WARN)
     for k in range(12):
         r = ctrl.step(x, x_ref, u_ref, 0.05 * k)
         assert r.success == bool(np.all(np.isfinite(r.u)))
         if r.success:
             x = ctrl.finish().x[1]
+            if not r.converged:
+                cold.append(r.status)
         else:
             failed.append(r.status)
-    assert failed and all('condensing overflowed' in s or 'box QP' in s for s in failed), failed
+    assert failed + cold and all('condensing overflowed' in s or 'box QP' in s for s in failed), failed
+    assert all('from the cold guess: condensing around the warm start overflowed' in s for s in cold), cold

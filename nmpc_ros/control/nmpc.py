@@ -199,31 +199,40 @@ class NMPC:
         """rti_split's step: the QP prepared for these parameters (else prepared now, from the warm start or
         the cold guess), solved for the state x. Prepared for another time (a late state) it is still one SQP
         step from the point it was prepared at, the initial-state row set to x: only the references and
-        weights must be the ones of this step."""
+        weights must be the ones of this step. When condensing around the warm start overflows (after a
+        push the predicted pole spins: its sensitivities grow beyond floating point), it prepares from the
+        cold guess instead, as a failed step would only later (a WARN that says so)."""
         started, split, T = time.perf_counter(), self.solver.split, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
         p = self._parameters(x, x_ref, u_ref)
         nx = self.model.nx
         ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
         try:
+            cold = ready or self.previous is None or not 0 <= t - self.previous_t < T
+            overflowed = False
             if ready:
                 q = prepared[2]
-            elif self.previous is None or not 0 <= t - self.previous_t < T:
+            elif not cold:
+                warm = self._warm(prepared, t)
+                try:
+                    q = split.prepare(warm.w, warm.lam_g, p)
+                except FloatingPointError:  # condensing around the warm start overflowed: from the cold guess
+                    cold = overflowed = True
+            if cold and not ready:
                 guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]],
                                                                 T)
                 q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
-            else:
-                warm = self._warm(prepared, t)
-                q = split.prepare(warm.w, warm.lam_g, p)
             u, dU = split.feedback(q, x)
         except (RuntimeError, np.linalg.LinAlgError, FloatingPointError) as e:  # the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, f'RTI feedback failed: {e}', 1,
                               time.perf_counter() - started, np.nan, None, converged=False)
         self.pending = (q, np.array(x, float), dU, t)
         status = 'RTI feedback' + ('' if ready else ' (prepared on the state\'s path)') + \
+            (' from the cold guess: condensing around the warm start overflowed' if overflowed else '') + \
             (', QP by qpOASES (the pivoting did not converge)' if split.solved_by == 'qpOASES' else '') + \
             (f', Hessian regularized by {q.regularized:.1e}' if q.regularized else '')
-        return StepResult(u, bool(np.all(np.isfinite(u))), status, 1, time.perf_counter() - started, np.nan, None)
+        return StepResult(u, bool(np.all(np.isfinite(u))), status, 1, time.perf_counter() - started, np.nan, None,
+                          converged=not overflowed)   # (a step from the cold guess: WARN)
 
     def finish(self):
         """rti_split: the whole step of the last feedback (RealTimeIteration.expand) as the Trajectory of its
