@@ -40,7 +40,10 @@ nmpc_node:
     Q: [10.0, 10.0, 0.1, 0.1]
     R: [0.01]
     Qf: [100.0, 100.0, 1.0, 1.0]
-    solver: fatrop
+    # rti_split: one SQP step a period, prepared before the state comes (it waits for one condensed QP, ~0.5 ms):
+    # it holds the rate on a busy machine. fatrop (a full solve each period, ~3-10 ms, in a child process) is the
+    # converged alternative: --set nmpc_node.solver=fatrop
+    solver: rti_split
     solver_options:        # per solver: the CasADi nlpsol options used when that solver is chosen
       fatrop:
         jit: true          # compiled NLP functions, cached (nmpc_ros/solvers.py); `make setup` compiles them

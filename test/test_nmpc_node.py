@@ -283,9 +283,11 @@ def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
     assert warned and 'rate 200 Hz is above the rate of the states on /joint_states (100 Hz)' in warned[-1], warned
 
 
-def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller):
-    """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused."""
-    controller()
+@pytest.mark.parametrize('solver', ['rti_split', 'fatrop'])
+def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller, solver):
+    """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused.
+    fatrop's iteration limit is live with fatrop; with rti_split (one iteration a step) it is refused."""
+    controller(solver=solver)
     upright = [joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0]) for _ in range(2000)]
     assert abs(horizon_end(ros, upright)) < 0.05
     assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful
@@ -295,7 +297,9 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     assert not refused.successful and 'rate is read-only' in refused.reason and 'setpoint' in refused.reason
     wrong = set_parameter(ros, 'Q', [1.0])
     assert not wrong.successful and 'needs 4 values' in wrong.reason
-    assert set_parameter(ros, 'solver_options.fatrop.fatrop.max_iter', 30).successful
+    max_iter = set_parameter(ros, 'solver_options.fatrop.fatrop.max_iter', 30)
+    assert max_iter.successful == (solver == 'fatrop'), max_iter.reason
+    assert solver == 'fatrop' or 'read-only' in max_iter.reason
     tol = set_parameter(ros, 'solver_options.fatrop.fatrop.tol', 1e-3)
     assert not tol.successful and 'read-only' in tol.reason
     setpoint = JointState(name=['hinge', 'slider'], position=[np.pi, -0.4], velocity=[0.0, 0.0])
@@ -333,7 +337,8 @@ def test_launch_waits_for_a_controller_that_is_still_compiling(ros, tmp_path):
     summary = tmp_path / 'summary.json'
     env = dict(os.environ, NMPC_ROS_CACHE=str(tmp_path / 'cache'))
     launch = Process(cli('launch', '--robot', 'cartpole', '--duration', 3, '--out', tmp_path, '--summary', summary,
-                         '--set', 'nmpc_node.horizon_steps=12'), env=env)
+                         '--set', 'nmpc_node.horizon_steps=12', '--set', 'nmpc_node.solver=fatrop'),
+                     env=env)  # fatrop: a compile of ~20 s
     ros.spin_until(lambda: launch.proc.poll() is not None, 300.0)
     assert launch.wait(5.0) == 0, launch.output
     assert '[nmpc_ros] compiling multiple_shooting_fatrop' in launch.output and 'compiled' in launch.output
