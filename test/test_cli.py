@@ -129,11 +129,11 @@ def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words
 
 
 def test_prepare_builds_the_configured_solver_and_every_other_compiled_one(tmp_path):
-    """config/cartpole.yaml: fatrop (configured) and rti_split (jit: true) both, codegen's cflags not a jit;
+    """config/cartpole.yaml: rti_split (configured) and fatrop (jit: true) both, codegen's cflags not a jit;
     a robot whose file has no other jit solver builds its configured one alone."""
     r = run(cli('prepare', '--robot', 'cartpole'), cwd=tmp_path, timeout=600.0)
     ready = [line.split('(')[1].split(')')[0] for line in r.stdout.splitlines() if 'controller ready' in line]
-    assert r.returncode == 0 and ready == ['fatrop', 'rti_split'], r.stdout + r.stderr
+    assert r.returncode == 0 and ready == ['rti_split', 'fatrop'], r.stdout + r.stderr
     assert 'qpOASES' not in r.stdout and 'WARNING' not in r.stderr, r.stdout + r.stderr
     r = run(cli('prepare', '--robot', 'pendulum'), cwd=tmp_path, timeout=600.0)
     assert r.returncode == 0 and r.stdout.count('controller ready') == 1 and '(ipopt)' in r.stdout, r.stdout
