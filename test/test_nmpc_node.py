@@ -3,6 +3,7 @@ DDS, through ``nmpc-ros launch``), and the faults the controller must survive.""
 import itertools
 import json
 import os
+import signal
 import sys
 import time
 
@@ -397,7 +398,9 @@ def test_a_signal_during_a_lifecycle_configure_stops_the_node_cleanly_once_confi
     ros.spin_for(0.3)
     assert not nmpc.has_output('mode at'), nmpc.output  # still configuring
     started = time.monotonic()
-    code = nmpc.interrupt(timeout=60.0)
+    nmpc.proc.send_signal(signal.SIGINT)   # spinning meanwhile: the configure's response reaches the client (else
+    ros.spin_until(lambda: nmpc.proc.poll() is not None, 60.0)   # rclpy: 'failed to send response (timeout)')
+    code = nmpc.wait(5.0)
     print(f'\nexit code {code} {time.monotonic() - started:.2f} s after SIGINT')
     assert code == 0, nmpc.output
     assert nmpc.has_output('mode at'), nmpc.output  # configured, then stopped

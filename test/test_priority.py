@@ -25,7 +25,8 @@ def nice_of(pid: int) -> dict:
 
 
 def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
-    node = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:nice': -5}))  # fatrop: a solver process
+    node = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:nice': -5, 'nmpc_node:solver': 'fatrop'}))
+    # (fatrop solves in a child process)
     ros.messages(Float64MultiArray, COMMANDS, 1, timeout=60.0)
     node.wait_for_output(r'nice -5', timeout=30.0)
     children = [int(c) for c in subprocess.run(['pgrep', '-P', str(node.proc.pid)], capture_output=True,
