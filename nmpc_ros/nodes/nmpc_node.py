@@ -155,6 +155,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
         self.pending_plan = None      # ((t, x, u), built) received while holding: its clock starts with the commands
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
         self.plans_building = 0       # plans whose gains are being built (plan_builder): each counts as pending
         self.timeline = 0             # counts the state's time going back (a restarted simulator)
         self.plan_builder = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='nmpc_plan')
@@ -224,7 +225,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.pending_plan, self.plan_requested_at = None, None
             self.timeline += 1   # (a plan being built for the old time line is dropped)
             self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
-        self.state = (stamp, x, self.now())
+        now = self.now()   # with sim time not before the state's own stamp: the executor advances the clock from
+        #                    /clock, and while a callback of its runs (a configure) the clock stands still
+        self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
         self.state_stamps.append(stamp)
         if self.state[0] >= self.next_due - 1e-6:
             self.control_step(arrived)
