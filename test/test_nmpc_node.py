@@ -404,4 +404,7 @@ def test_a_signal_during_a_lifecycle_configure_stops_the_node_cleanly_once_confi
     print(f'\nexit code {code} {time.monotonic() - started:.2f} s after SIGINT')
     assert code == 0, nmpc.output
     assert nmpc.has_output('mode at'), nmpc.output  # configured, then stopped
-    assert 'failed' not in nmpc.output and 'Traceback' not in nmpc.output, nmpc.output
+    # (the node's own failures; rclpy may warn that the configure's response, sent as the node stops, 'failed
+    # to send response (timeout)': a fresh-clone CI saw it twice, the test spinning or not)
+    assert 'configure failed' not in nmpc.output and 'close failed' not in nmpc.output, nmpc.output
+    assert 'Traceback' not in nmpc.output, nmpc.output
