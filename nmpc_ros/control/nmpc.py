@@ -208,17 +208,15 @@ class NMPC:
         nx = self.model.nx
         ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
         try:
-            cold = ready or self.previous is None or not 0 <= t - self.previous_t < T
+            q = prepared[2] if ready else None
             overflowed = False
-            if ready:
-                q = prepared[2]
-            elif not cold:
+            if q is None and self.previous is not None and 0 <= t - self.previous_t < T:
                 warm = self._warm(prepared, t)
                 try:
                     q = split.prepare(warm.w, warm.lam_g, p)
                 except FloatingPointError:  # condensing around the warm start overflowed: from the cold guess
-                    cold = overflowed = True
-            if cold and not ready:
+                    overflowed = True
+            if q is None:
                 guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]],
                                                                 T)
                 q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
