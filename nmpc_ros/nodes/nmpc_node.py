@@ -225,8 +225,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.pending_plan, self.plan_requested_at = None, None
             self.timeline += 1   # (a plan being built for the old time line is dropped)
             self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
-        now = self.now()   # with sim time not before the state's own stamp: the executor advances the clock from
-        #                    /clock, and while a callback of its runs (a configure) the clock stands still
+        # received: with sim time not before the state's own stamp (the executor advances the clock from /clock,
+        # and while a callback of its runs, e.g. a configure, the clock stands still)
+        now = self.now()
         self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
         self.state_stamps.append(stamp)
         if self.state[0] >= self.next_due - 1e-6:
@@ -487,8 +488,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """Stop the state and watchdog threads and the solver process (runner calls this before the node is
         destroyed)."""
         if self.loop is not None:
-            self.plan_builder.shutdown(cancel_futures=True)   # (waits for a build in progress)
             stuck = not self.state_sub.close(STATE_THREAD_STOP_S)
+            if not stuck:  # (a build in progress ends by taking the loop's lock, which a stuck step holds)
+                self.plan_builder.shutdown(cancel_futures=True)
             self.watchdog_stop.set()
             self.watchdog.join(2.0)
             self.loop.close()
