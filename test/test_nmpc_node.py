@@ -176,6 +176,36 @@ def test_the_loop_keeps_commanding_while_a_plans_gains_are_built(ros, controller
     assert not [m for m in messages if 'stale state' in m or 'stalled' in m], messages
 
 
+def test_with_sim_time_the_clock_follows_clock_and_use_sim_time_is_fixed(ros, spawn):
+    """With use_sim_time the node's clock follows /clock (served by a thread of its own, not by the executor):
+    /diagnostics is stamped in the time the test publishes, which starts at 100 s. Switching use_sim_time
+    while the node runs is refused with the reason, and the node stays on sim time."""
+    spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:use_sim_time': 'true', 'nmpc_node:solver': 'rti_split'}))
+    states, count = ros.publisher(JointState, '/joint_states', timeout=30.0), itertools.count()
+    clock = ros.publisher(Clock, '/clock', timeout=30.0)
+
+    def tick():   # a simulator's 10 ms tick from t = 100 s: its clock, then its state
+        stamp = time_msg(100.0 + 0.01 * next(count))
+        clock.publish(Clock(clock=stamp))
+        msg = joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0])
+        msg.header.stamp = stamp
+        states.publish(msg)
+
+    def stamps(diags):
+        return [d.header.stamp.sec + 1e-9 * d.header.stamp.nanosec for _, d in diags]
+    with ros.record(Float64MultiArray, COMMANDS) as cmds:
+        ros.spin_until(lambda: len(cmds) > 10, 60.0, every=tick, period=0.01)
+    with ros.record(DiagnosticArray, '/diagnostics') as before:
+        ros.spin_for(1.5, every=tick, period=0.01)
+    refused = set_parameter(ros, 'use_sim_time', False)
+    assert not refused.successful and 'use_sim_time is read-only while nmpc_node runs' in refused.reason, refused
+    with ros.record(DiagnosticArray, '/diagnostics') as after:
+        ros.spin_for(1.5, every=tick, period=0.01)
+    now = 100.0 + 0.01 * next(count)
+    for got in (stamps(before), stamps(after)):
+        assert got and all(100.0 < t <= now for t in got), (got, now)
+
+
 def test_launch_refuses_bad_overrides_before_starting_anything(tmp_path):
     r = run(cli('launch', '--robot', 'cartpole', '--set', 'nmpc_node.wrap_angles=[elbow]', '--duration', 5),
             cwd=tmp_path, timeout=60.0)

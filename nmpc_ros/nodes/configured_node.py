@@ -18,8 +18,11 @@ class ConfiguredNode(Node):
     (``ros2 param set``) only the parameters in ``self.live`` may change: {name: apply(value)}, checked
     against the schema first, and ``apply`` may refuse with a ValueError; every other change is refused
     with the reason, never accepted and ignored. A live member of a group parameter (e.g.
-    solver_options.fatrop.fatrop.max_iter) is checked by its ``apply`` alone.
+    solver_options.fatrop.fatrop.max_iter) is checked by its ``apply`` alone. ROS's own parameters
+    (use_sim_time ...) are left to rclpy, except those in ``FIXED``, refused while the node runs.
     """
+
+    FIXED = ()
 
     def __init__(self, name: str, schema):
         super().__init__(name, allow_undeclared_parameters=True, automatically_declare_parameters_from_overrides=True)
@@ -36,11 +39,11 @@ class ConfiguredNode(Node):
         checked = []
         for change in changes:
             name = change.name
-            if name.startswith(parameters.ROS_OWN):
+            if name.startswith(parameters.ROS_OWN) and name not in self.FIXED:
                 continue
             if name not in self.live:
                 live = ', '.join(sorted(self.live)) or 'none'
-                known = name in self.schema or any(name.startswith(g + '.') for g, p in self.schema.items()
+                known = name in self.schema or name in self.FIXED or any(name.startswith(g + '.') for g, p in self.schema.items()
                                                    if p.kind == 'dict')
                 return SetParametersResult(successful=False, reason=(
                     f'{name} is read-only while {self.get_name()} runs (set it at start-up)' if known else

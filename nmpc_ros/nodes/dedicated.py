@@ -7,6 +7,10 @@ takes from, and a thread waits on a wait set holding only it (and a guard condit
 takes each message and calls the callback. The callback runs on that thread, under the lock it shares with
 the executor's callbacks: the message is taken once that lock is held, so a callback that waited for it (an
 executor callback ran meanwhile) gets the newest message, not one that aged while it waited.
+
+``dedicated_clock`` does the same for the /clock subscription of rclpy's TimeSource (use_sim_time), as
+rclcpp's clock thread does: the clock then moves while an executor callback runs (a lifecycle configure),
+and no /clock message (one per simulator tick) wakes the executor.
 """
 import threading
 import traceback
@@ -14,6 +18,8 @@ import traceback
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.time_source import CLOCK_TOPIC
+from rosgraph_msgs.msg import Clock
 
 
 class _NotByTheExecutor(CallbackGroup):
@@ -72,3 +78,17 @@ class DedicatedSubscription:
         self.wake.trigger()
         self.thread.join(timeout)
         return not self.thread.is_alive()
+
+
+def dedicated_clock(node, name: str):
+    """With use_sim_time, the /clock subscription of ``node``'s TimeSource replaced by a DedicatedSubscription
+    (thread ``name``) with the same QoS and callback; None without sim time. The node must then refuse
+    use_sim_time changes: the TimeSource would make a subscription of its own again (through rclpy's private
+    ``_time_source``; rclpy is pinned)."""
+    source = node._time_source
+    if source._clock_sub is None:
+        return None
+    qos = source._clock_sub.qos_profile
+    node.destroy_subscription(source._clock_sub)
+    source._clock_sub = None
+    return DedicatedSubscription(node, Clock, CLOCK_TOPIC, source.clock_callback, qos, name)

@@ -54,7 +54,7 @@ from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
 from . import robot_io
 from .configured_node import DEPTH_1, ConfiguredNode
-from .dedicated import DedicatedSubscription
+from .dedicated import DedicatedSubscription, dedicated_clock
 from .markers import Markers
 from .messages import TrajectoryWriter, diagnostics, time_msg, trajectory_arrays
 from .runner import main_for
@@ -72,10 +72,14 @@ GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback ru
 class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
     starts commanding, deactivate commands the safe value again. With ``autostart`` (the default) it
-    configures and activates itself, for users without a lifecycle manager."""
+    configures and activates itself, for users without a lifecycle manager. With use_sim_time its clock
+    follows /clock on a thread of its own (dedicated_clock), and use_sim_time is fixed while it runs."""
+
+    FIXED = ('use_sim_time',)
 
     def __init__(self):
         ConfiguredNode.__init__(self, 'nmpc_node', settings.SCHEMA)
+        self.clock_sub = dedicated_clock(self, 'nmpc_clock')
         LifecycleNodeMixin.__init__(self, enable_communication_interface=True)
         self._answer_invalid_transitions()
         self.loop, self.active, self.building = None, False, False
@@ -225,8 +229,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.pending_plan, self.plan_requested_at = None, None
             self.timeline += 1   # (a plan being built for the old time line is dropped)
             self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
-        # received: with sim time not before the state's own stamp (the executor advances the clock from /clock,
-        # and while a callback of its runs, e.g. a configure, the clock stands still)
+        # received: with sim time not before the state's own stamp (the state and the /clock message of its tick
+        # come on two threads, in either order)
         now = self.now()
         self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
         self.state_stamps.append(stamp)
@@ -256,9 +260,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """Follow ``plan`` from the next state on (the plan's time starts when it is first used), or from the
         first command when still holding. Its gains (TVLQR: ~0.25 s for 2 s of plan, more on a busy machine)
         are built on a thread of their own (plan_builder), then installed under the loop's lock: neither the
-        loop (it stalled while they were built under the lock) nor the executor waits for them. The
-        executor advances the node's clock from /clock (use_sim_time): built on its thread, they stopped
-        the clock, and once it caught up the states taken meanwhile looked 0.3-0.5 s old (stale-state ERROR)."""
+        loop (it stalled while they were built under the lock) nor the executor waits for them."""
         with self.lock:
             self.plans_building += 1
             timeline = self.timeline
@@ -499,6 +501,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
                       'stopping the node without it, exit code 1', file=sys.stderr, flush=True)
                 rclpy.try_shutdown()
                 os._exit(1)
+        if self.clock_sub is not None:
+            self.clock_sub.close(STATE_THREAD_STOP_S)
 
     def on_report(self):
         if self.last_level is None:
