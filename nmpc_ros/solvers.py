@@ -175,7 +175,8 @@ def _compile(what: str, make, opts: dict, path: Path):
     def progress():
         while not done.wait(5.0):
             print(f'[nmpc_ros] still compiling {what}: {time.monotonic() - started:.0f} s', file=sys.stderr, flush=True)
-    print(f'[nmpc_ros] compiling {what} (a new problem: about 30 s, once; cached as {path})',
+    print(f'[nmpc_ros] compiling {what} (a new problem, once: seconds for a function, up to a minute for a '
+          f'solver; cached as {path})',
           file=sys.stderr, flush=True)
     threading.Thread(target=progress, daemon=True).start()
     cwd = os.getcwd()
