@@ -272,7 +272,9 @@ class RosClient:
 
         resend: for a query (idempotent), send the request again every ``resend`` s until one is answered
         within ``timeout``: a server that the graph still lists shortly after its process was killed, before
-        the new one's came up, makes the first request go to nobody."""
+        the new one's came up, makes the first request go to nobody; and a server that answers before it has
+        matched this new client's response reader has its answer dropped by rmw_fastrtps after 100 ms
+        ("client will not receive response"; a fast refusal on a busy machine: a fresh-clone CI lost one)."""
         client = self.node.create_client(srv_type, name)
         request = request or srv_type.Request()
         try:

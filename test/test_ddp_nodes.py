@@ -21,9 +21,10 @@ def test_plan_service_and_cli_give_the_same_ddp_plan(ros, tmp_path):
     with running(node_argv('planner_node', CARTPOLE_YAML)) as p:
         p.wait_for_output('planning for cartpole', timeout=30.0)
         res = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
-                       PlanTrajectory.Request(horizon=2.0, knots=50, method='ddp'), timeout=60.0)
+                       PlanTrajectory.Request(horizon=2.0, knots=50, method='ddp'), timeout=60.0, resend=10.0)
         bad = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
-                       PlanTrajectory.Request(free_final_time=True, knots=50, method='ilqr'), timeout=60.0)
+                       PlanTrajectory.Request(free_final_time=True, knots=50, method='ilqr'), timeout=60.0,
+                       resend=10.0)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)
     assert np.allclose(x, local['x'], atol=1e-9) and np.allclose(u, local['u'], atol=1e-9)

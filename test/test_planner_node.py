@@ -34,7 +34,8 @@ def test_service_returns_the_in_process_cli_trajectory(ros, planner_proc, tmp_pa
     local = json.loads(out.read_text())
     assert local['success'] and local['method'] == 'hermite_simpson' and local['robot'] == 'cartpole'
     assert np.allclose(local['x'][0], [0, 0, 0, 0]) and png.stat().st_size > 10_000
-    res = ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=50, method='hermite_simpson'), timeout=60.0)
+    res = ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=50, method='hermite_simpson'), timeout=60.0,
+                   resend=10.0)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)
     assert list(res.trajectory.joint_names) == ['slider', 'hinge']
@@ -67,11 +68,11 @@ def test_cli_service_mode_gives_the_same_json(ros, planner_proc, tmp_path):
     (dict(horizon=2.0, knots=100000), 'out of range'),
 ])
 def test_malformed_requests_get_success_false_and_the_node_stays_up(ros, planner_proc, fields, words):
-    res = ros.call(PlanTrajectory, SERVICE, request(**fields), timeout=30.0)
+    res = ros.call(PlanTrajectory, SERVICE, request(**fields), timeout=30.0, resend=10.0)
     assert not res.success and words in res.message, res.message
     assert not res.trajectory.points
     assert planner_proc.proc.poll() is None
-    assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=10), timeout=30.0).success
+    assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=10), timeout=30.0, resend=10.0).success
 
 
 def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planner_proc):
@@ -79,7 +80,8 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
         return 'N = 20' in msg.status[0].message
 
     with ros.record(DiagnosticArray, '/diagnostics', where=ours) as diags:
-        assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=20), timeout=30.0).success
+        assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=20), timeout=30.0,
+                        resend=10.0).success
         ros.spin_until(lambda: diags, 5.0)
     assert diags and diags[-1][1].status[0].level == b'\x00'
     latched = []  # a subscriber that arrives after the plan still gets it
@@ -95,7 +97,7 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
 
 def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
     """Issue 8.5: every field's zero/empty value means "as configured", horizon included."""
-    res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0)
+    res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0, resend=10.0)
     assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
     assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)
 
@@ -109,7 +111,7 @@ def test_fatrop_plans_in_a_bounded_child_of_the_node(ros, solve_timeout, answer)
     with running(argv) as p:
         p.wait_for_output('planning for cartpole', timeout=30.0)
         for _ in range(2):
-            res = ros.call(PlanTrajectory, '/fatrop' + SERVICE, request(), timeout=60.0)
+            res = ros.call(PlanTrajectory, '/fatrop' + SERVICE, request(), timeout=60.0, resend=10.0)
             assert res.success == (solve_timeout > 1) and answer in res.message, res.message
             assert p.proc.poll() is None
 

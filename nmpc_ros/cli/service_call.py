@@ -1,5 +1,6 @@
 """Calling planner_node's ~/plan_trajectory from the CLI (like ``ros2 service call``), and handing a plan
 to a controller (its ~/plan topic)."""
+import sys
 import time
 
 import numpy as np
@@ -8,6 +9,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..nodes.messages import status_name, trajectory_arrays, trajectory_msg
 from .graph import cli_session, spin_for
+
+GOAL_RESEND_S = 5.0   # [s] a goal neither accepted nor refused by then is sent again
 
 
 def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None, timeout: float = 600.0) -> dict:
@@ -18,7 +21,10 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     Asked through planner_node's action ``name`` (the service's twin), so that ``listener(iteration,
     objective, violation, elapsed)`` hears its progress. Raises TimeoutError if it is not there within
     ``wait`` s, if it goes away before answering (a killed planner is noticed within the DDS lease, 4 s
-    with config/dds/loopback.xml), or if no answer comes within ``timeout`` s.
+    with config/dds/loopback.xml), or if no answer comes within ``timeout`` s. A goal not accepted or refused
+    within GOAL_RESEND_S is sent again (a plan is a query): the planner's answer to a client it has not yet
+    matched is dropped by rmw_fastrtps after 100 ms ("client will not receive response"), which a busy
+    machine meets on a fresh client's first goal.
     """
     from nmpc_interfaces.action import PlanTrajectory
     from rclpy.action import ActionClient
@@ -32,10 +38,13 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
             dense_samples=dense_samples, robot=request['robot'] or '')
         f = (lambda m: listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
                                 m.feedback.elapsed)) if listener else None
+        deadline = time.monotonic() + timeout
         sent = client.send_goal_async(goal, feedback_callback=f)
-        until_done(node, client, sent, name, timeout)
+        while not until_done(node, client, sent, name, deadline, GOAL_RESEND_S):
+            print(f'[nmpc_ros] no answer to the goal within {GOAL_RESEND_S:g} s: sending it again', file=sys.stderr)
+            sent = client.send_goal_async(goal, feedback_callback=f)
         result = sent.result().get_result_async()
-        until_done(node, client, result, name, timeout)
+        until_done(node, client, result, name, deadline)
         res = result.result().result
     out = {'success': res.success, 'message': res.message, 'cost': res.cost, 'solve_time_s': res.solve_time,
            'iterations': res.iterations, 't': [], 'x': [], 'u': [], 'dense': None}
@@ -47,16 +56,19 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     return out
 
 
-def until_done(node, client, future, name: str, timeout: float):
-    """Spin ``node`` until ``future`` is done; TimeoutError if the action server ``name`` goes away or
-    ``timeout`` s pass first."""
-    deadline = time.monotonic() + timeout
+def until_done(node, client, future, name: str, deadline: float, within: float = None) -> bool:
+    """Spin ``node`` until ``future`` is done (True) or ``within`` s have passed (False); TimeoutError if the
+    action server ``name`` goes away or the monotonic ``deadline`` passes first."""
+    give_up = None if within is None else time.monotonic() + within
     while not future.done():
         rclpy.spin_once(node, timeout_sec=0.1)
         if not future.done() and not client.server_is_ready():
             raise TimeoutError(f'{name} went away before answering (planner_node stopped or killed?)')
         if time.monotonic() > deadline:
-            raise TimeoutError(f'no answer from {name} within {timeout:g} s (--timeout)')
+            raise TimeoutError(f'no answer from {name} within --timeout')
+        if give_up is not None and time.monotonic() > give_up:
+            return future.done()
+    return True
 
 
 def split_name(node: str):
