@@ -4,11 +4,12 @@ balancing). Reports the achieved control rate and deadline misses (nmpc_node's /
 from a /joint_states stamp to the command's arrival, and the simulator's real-time factor.
 
     python bench/nmpc_node_rate.py [--duration S] [--runs R] [--params-file config/cartpole.yaml]
-                                   [--rate HZ] [--solver NAME]
+                                   [--rate HZ] [--solver NAME] [--sim-time]
 
 --rate sets nmpc_node's control rate (the model's dt unchanged) and sim_node's /joint_states rate to it
 when above the file's 100 Hz (the node steps on the first state a period after the last one's); --solver
-nmpc_node's solver.
+nmpc_node's solver; --sim-time runs nmpc_node on sim_node's /clock, as `nmpc-ros launch` does (default: wall
+time).
 
 This process is the observer: a separate process like the sim, subscribing /joint_states,
 /effort_controller/commands and /nmpc_node/predicted_trajectory. nmpc_node publishes its prediction right
@@ -358,8 +359,10 @@ def main():
     ap.add_argument('--params-file', type=Path, default=ROOT / 'config' / 'cartpole.yaml')
     ap.add_argument('--rate', type=float, default=50.0, help='nmpc_node control rate [Hz]')
     ap.add_argument('--solver', default='', help='nmpc_node solver ("" = the file\'s)')
+    ap.add_argument('--sim-time', action='store_true', help="nmpc_node on sim_node's /clock (use_sim_time)")
     args = ap.parse_args()
-    nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {})}
+    nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {}),
+                   **({'use_sim_time': 'true'} if args.sim_time else {})}
     sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}
     started = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, '
