@@ -38,10 +38,11 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
             dense_samples=dense_samples, robot=request['robot'] or '')
         f = (lambda m: listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
                                 m.feedback.elapsed)) if listener else None
-        deadline = time.monotonic() + timeout
+        deadline = (time.monotonic() + timeout, f'no answer from {name} within {timeout:g} s (--timeout)')
         sent = client.send_goal_async(goal, feedback_callback=f)
         while not until_done(node, client, sent, name, deadline, GOAL_RESEND_S):
-            print(f'[nmpc_ros] no answer to the goal within {GOAL_RESEND_S:g} s: sending it again', file=sys.stderr)
+            print(f'[nmpc_ros] no answer to the goal within {GOAL_RESEND_S:g} s: sending it again',
+                  file=sys.stderr)
             sent = client.send_goal_async(goal, feedback_callback=f)
         result = sent.result().get_result_async()
         until_done(node, client, result, name, deadline)
@@ -56,16 +57,18 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     return out
 
 
-def until_done(node, client, future, name: str, deadline: float, within: float = None) -> bool:
+def until_done(node, client, future, name: str, deadline: tuple, within: float = None) -> bool:
     """Spin ``node`` until ``future`` is done (True) or ``within`` s have passed (False); TimeoutError if the
-    action server ``name`` goes away or the monotonic ``deadline`` passes first."""
+    action server ``name`` goes away or the ``deadline`` (monotonic time [s], the error's message) passes
+    first."""
+    end, late = deadline
     give_up = None if within is None else time.monotonic() + within
     while not future.done():
         rclpy.spin_once(node, timeout_sec=0.1)
         if not future.done() and not client.server_is_ready():
             raise TimeoutError(f'{name} went away before answering (planner_node stopped or killed?)')
-        if time.monotonic() > deadline:
-            raise TimeoutError(f'no answer from {name} within --timeout')
+        if time.monotonic() > end:
+            raise TimeoutError(late)
         if give_up is not None and time.monotonic() > give_up:
             return future.done()
     return True

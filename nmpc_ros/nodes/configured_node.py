@@ -43,8 +43,8 @@ class ConfiguredNode(Node):
                 continue
             if name not in self.live:
                 live = ', '.join(sorted(self.live)) or 'none'
-                known = name in self.schema or name in self.FIXED or any(name.startswith(g + '.') for g, p in self.schema.items()
-                                                   if p.kind == 'dict')
+                known = name in self.schema or name in self.FIXED or \
+                    any(name.startswith(g + '.') for g, p in self.schema.items() if p.kind == 'dict')
                 return SetParametersResult(successful=False, reason=(
                     f'{name} is read-only while {self.get_name()} runs (set it at start-up)' if known else
                     f'{name}: no such parameter of {self.get_name()}') + f'; parameters that can change live: {live}')
