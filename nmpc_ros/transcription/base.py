@@ -1,8 +1,9 @@
 """What every direct transcription shares: decision variables tagged with their time, constraints in
 stage order, the NLP dictionary, initial guesses and reading a solution back.
 
-A subclass implements ``_transcribe(h)`` (its variables, defects and cost quadrature, stage by stage)
-and ``interpolate(trajectory, t)`` (its own continuous representation of the solution).
+A subclass implements ``_transcribe(h)`` (its variables, defects and cost quadrature, stage by stage, each
+interval's expressions from one SX Function built once) and ``interpolate(trajectory, t)`` (its own
+continuous representation of the solution).
 """
 from dataclasses import dataclass, replace
 
@@ -87,6 +88,8 @@ class Transcription:
         self.p_r = [ca.SX.sym(f'r{k}', ocp.nr) for k in range(N + 1)]
         self.T = self._new('T', 1.0, 1, ocp.T_bounds[0], ocp.T_bounds[1]) if ocp.free_time else self.p_T
         self.J = 0
+        self._weights = [ocp.weights.sym] if ocp.weights else []
+        self._integrand = self._running_cost()
         X, U, extras = self._transcribe(self.T / N)
         self.stage(X[N], U[N], 1.0)
         if ocp.terminal_cost is not None:
@@ -97,7 +100,7 @@ class Transcription:
         self.terminal_rows = slice(start, start + (m.nx if ocp.terminal_constraint else 0))
 
         w = ca.vertcat(*[v.sym for v in self._vars])
-        p = ca.vertcat(self.p_x0, self.p_T, *self.p_r, *([ocp.weights.sym] if ocp.weights else []))
+        p = ca.vertcat(self.p_x0, self.p_T, *self.p_r, *self._weights)
         g = ca.vertcat(*[c.expr for c in self._g]) if self._g else ca.SX(0, 1)
         self.nlp = {'x': w, 'p': p, 'f': self.J, 'g': g}
         self.lbw = np.concatenate([v.lb for v in self._vars])
@@ -163,17 +166,17 @@ class Transcription:
         """Numeric x' at each row of x (M, nx), u (M, nu): shape (M, nx)."""
         return np.array(self.ocp.model.f.map(len(x))(np.asarray(x).T, np.asarray(u).T)).T
 
-    def L(self, x, u, k):
-        """Running-cost integrand on interval k (with the soft state-bound penalty, if any)."""
-        ocp = self.ocp
-        L = ocp.stage_cost(x, u, self.p_r[k])
+    def _running_cost(self) -> ca.Function:
+        """(x, u, r[, weights]) -> the running-cost integrand L (with the soft state-bound penalty, if any) as
+        one SX Function. The methods build their interval once as an SX Function from it and ``f`` and call
+        that at every interval (the call inlines it): the Python arithmetic on SX then runs once, not N times
+        (HS, N = 50: 67 -> 16 ms to transcribe; the NLP's expression graph is the same)."""
+        ocp, m = self.ocp, self.ocp.model
+        x, u, r = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('r', ocp.nr)
+        L = ocp.stage_cost(x, u, r)
         if ocp.state_bound_penalty > 0:
             L += ocp.state_bound_penalty * bound_violation(x, ocp.x_lb, ocp.x_ub)
-        return L
-
-    def rhs(self, k):
-        """(x, u) -> (x', L) on interval k, for the integrators."""
-        return lambda x, u: (self.f(x, u), self.L(x, u, k))
+        return ca.Function('L', [x, u, r, *self._weights], [L])
 
     # -- to be provided by each method ----------------------------------------------------------------
     def _transcribe(self, h):

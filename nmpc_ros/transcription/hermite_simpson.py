@@ -41,6 +41,7 @@ class HermiteSimpson(Transcription):
 
     def _transcribe(self, h):
         N, m = self.N, self.ocp.model
+        interval = self._interval()
         x, u = self.state(0.0), self.control(0.0)
         X, U, Xm, Um = [x], [u], [], []
         f1 = self.f(x, u)  # f_0
@@ -61,16 +62,15 @@ class HermiteSimpson(Transcription):
                 self.initial_state(x)
             self.stage(x, u, k / N)
             f0 = self.f(x, u) if self.stagewise and k else f1  # separated: f_k is interval k-1's f_{k+1}
-            f1 = self.f(z_x, z_u)
-            interpolant = (x + z_x) / 2 + h / 8 * (f0 - f1)
+            f1, interpolant, defect, cost = interval(x, u, f0, um, z_x, z_u, h, self.p_r[k], *self._weights,
+                                                     *([] if self.stagewise else [xm]))
             if self.stagewise:
                 xm = interpolant
                 self.state_bounds(xm, sm)
             else:
                 self.equal(xm - interpolant, sm)
-            fm = self.f(xm, um)
-            self.equal(z_x - x - h / 6 * (f0 + 4 * fm + f1), s1)
-            self.J += h / 6 * (self.L(x, u, k) + 4 * self.L(xm, um, k) + self.L(z_x, z_u, k))
+            self.equal(defect, s1)
+            self.J += cost
             self._ng.append(self._rows() - rows)
             Xm.append(xm)
             Um.append(um)
@@ -78,6 +78,24 @@ class HermiteSimpson(Transcription):
             X.append(x)
             U.append(u)
         return X, U, {'Xm': ca.horzcat(*Xm), 'Um': ca.horzcat(*Um)}
+
+    def _interval(self) -> ca.Function:
+        """One interval as an SX Function, built once and inlined at each interval:
+        (x_k, u_k, f_k, u_m, x_{k+1}, u_{k+1}, h, r_k[, weights][, x_m]) -> (f_{k+1}, the interpolant at the
+        midpoint, the Simpson defect (nx,), the interval's cost). x_m is an input in the separated form only;
+        the stage-wise form evaluates f_m at the interpolant."""
+        nx, nu = self.ocp.model.nx, self.ocp.model.nu
+        x, u, f0, um, x1, u1, xm = (ca.SX.sym(n, size) for n, size in
+                                    (('x', nx), ('u', nu), ('f0', nx), ('um', nu), ('x1', nx), ('u1', nu), ('xm', nx)))
+        h, r = ca.SX.sym('h'), ca.SX.sym('r', self.ocp.nr)
+        f1 = self.f(x1, u1)
+        interpolant = (x + x1) / 2 + h / 8 * (f0 - f1)
+        mid = interpolant if self.stagewise else xm
+        fm = self.f(mid, um)
+        L = [self._integrand(*xu, r, *self._weights) for xu in ((x, u), (mid, um), (x1, u1))]
+        outputs = [f1, interpolant, x1 - x - h / 6 * (f0 + 4 * fm + f1), h / 6 * (L[0] + 4 * L[1] + L[2])]
+        return ca.Function('hermite_simpson_interval', [x, u, f0, um, x1, u1, h, r, *self._weights,
+                                                        *([] if self.stagewise else [xm])], outputs)
 
     def _rows(self) -> int:
         return sum(c.lb.size for c in self._g)

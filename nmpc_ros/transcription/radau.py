@@ -30,6 +30,7 @@ class Radau(Transcription):
 
     def _transcribe(self, h):
         N, d = self.N, self.degree
+        interval = self._interval()
         x = self.state(0.0)
         self.initial_state(x)
         X, U, Xc, Uc = [x], [], [], []
@@ -41,16 +42,28 @@ class Radau(Transcription):
             if k == 0:
                 U.append(sum(float(c) * u for c, u in zip(self.u_at_0, us)))
             self.stage(x, U[-1], k / N)
+            defects, cost = interval(ca.horzcat(*xs), ca.horzcat(*us), h, self.p_r[k], *self._weights)
             for i in range(1, d + 1):
-                slope = sum(float(self.C[j, i - 1]) * xs[j] for j in range(d + 1))
-                self.equal(slope - h * self.f(xs[i], us[i - 1]), (k + self.tau[i]) / N)
-                self.J += h * float(self.B[i - 1]) * self.L(xs[i], us[i - 1], k)
+                self.equal(defects[:, i - 1], (k + self.tau[i]) / N)
+            self.J += cost
             Xc += xs[1:]
             Uc += us
             x = xs[-1]
             X.append(x)
             U.append(us[-1])
         return X, U, {'Xc': ca.horzcat(*Xc), 'Uc': ca.horzcat(*Uc)}
+
+    def _interval(self) -> ca.Function:
+        """(x_k,0..d (nx, d+1), u_k,1..d (nu, d), h, r_k[, weights]) -> (the collocation defects (nx, d), the
+        interval's cost) as one SX Function, built once and inlined at each interval."""
+        nx, nu, d = self.ocp.model.nx, self.ocp.model.nu, self.degree
+        xs, us, h, r = ca.SX.sym('x', nx, d + 1), ca.SX.sym('u', nu, d), ca.SX.sym('h'), ca.SX.sym('r', self.ocp.nr)
+        defects, cost = [], 0
+        for i in range(1, d + 1):
+            slope = sum(float(self.C[j, i - 1]) * xs[:, j] for j in range(d + 1))
+            defects.append(slope - h * self.f(xs[:, i], us[:, i - 1]))
+            cost += h * float(self.B[i - 1]) * self._integrand(xs[:, i], us[:, i - 1], r, *self._weights)
+        return ca.Function('radau_interval', [xs, us, h, r, *self._weights], [ca.horzcat(*defects), cost])
 
     def interpolate(self, traj, t):
         k, offset = traj.interval(t, side='left')

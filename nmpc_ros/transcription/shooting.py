@@ -1,6 +1,6 @@
 """What single and multiple shooting share: a piecewise-constant control and an integrator per interval,
 which is also how the solution is interpolated between knots."""
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 
@@ -30,7 +30,16 @@ class Shooting(Transcription):
 
     def step(self, k, x, u, h):
         """(x at the end of interval k, its running cost)."""
-        return self.integrate(self.rhs(k), x, u, h, self.steps)
+        return self._step(x, u, h, self.p_r[k], *self._weights)
+
+    @cached_property
+    def _step(self) -> ca.Function:
+        """(x, u, h, r[, weights]) -> (x at the end of the interval, its running cost): the integrator as one
+        SX Function, built once and inlined at each interval."""
+        m, w = self.ocp.model, self._weights
+        x, u, h, r = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('h'), ca.SX.sym('r', self.ocp.nr)
+        x_end, q = self.integrate(lambda y, v: (self.f(y, v), self._integrand(y, v, r, *w)), x, u, h, self.steps)
+        return ca.Function('step', [x, u, h, r, *w], [x_end, q])
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
