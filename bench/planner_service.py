@@ -4,7 +4,8 @@ private ROS domain), once per solver; this process calls ~/plan_trajectory with 
 configured problem) R times, one at a time, and reports the median and p95 of the round trip (call to
 response, this process's clock), of the response's solve_time and of their difference: what a request
 costs beyond its solve (DDS both ways, the request's checks, the response's and the displayed trajectory's
-messages). The first request, which builds the solver, is reported apart.
+messages). The first request, sent once the node says it is ready (it builds the configured problem's
+solver at start-up) and the server has had SETTLE_S to discover this client, is reported apart.
 
     python bench/planner_service.py [--requests R] [--solvers ipopt fatrop]
 """
@@ -29,6 +30,8 @@ from nmpc_ros.config import robot_file  # noqa: E402
 
 SERVICE = '/planner_node/plan_trajectory'
 TARGET_S = 2e-3  # round trip above the solve time (issue 13, target 4)
+SETTLE_S = 0.5  # [s] from ready to the first request: an answer to a client that the server has not
+#                 matched yet waits up to 100 ms, then is dropped (ros2/rmw_fastrtps#842)
 
 
 def call(executor, client, timeout: float = 60.0):
@@ -47,8 +50,12 @@ def measure(solver: str, requests: int, executor, node) -> dict:
     proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
     client = node.create_client(PlanTrajectory, SERVICE)
     try:
-        if not rate.spin_until(executor, [proc], client.service_is_ready, rate.START_TIMEOUT_S):
+        def ready():  # the service is up and the node has built the configured problem's solver
+            return client.service_is_ready() and any('ready:' in line for line in proc.lines)
+        if not rate.spin_until(executor, [proc], ready, rate.START_TIMEOUT_S):
             raise SystemExit('bench: planner_node did not come up:\n' + '\n'.join(proc.lines[-20:]))
+        settled = time.monotonic() + SETTLE_S
+        rate.spin_until(executor, [proc], lambda: time.monotonic() > settled, 2 * SETTLE_S)
         first, first_s = call(executor, client)
         runs = [call(executor, client) for _ in range(requests)]
     finally:

@@ -96,10 +96,26 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
 
 
 def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
-    """Issue 8.5: every field's zero/empty value means "as configured", horizon included."""
+    """Issue 8.5: every field's zero/empty value means "as configured", horizon included; the node built
+    that problem's solver at start-up, before any request."""
+    planner_proc.wait_for_output(r'ready: hermite_simpson, N = 50 with ipopt: solver built \(\d', timeout=30.0)
     res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0, resend=10.0)
     assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
     assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)
+
+
+def test_defaults_that_cannot_be_solved_are_said_at_start_and_other_requests_still_plan(ros):
+    """A configured default the solver refuses (fatrop has no stage structure for trapezoidal): a warning
+    when the node starts, the same reason in the answer to an empty request, and a request for a method
+    fatrop takes is planned."""
+    values = dict(config.node_values(CARTPOLE_YAML, 'planner_node'), solver='fatrop', method='trapezoidal')
+    argv = node_argv('planner_node', launch_args.node_file('/trap/planner_node', values), None, '-r', '__ns:=/trap')
+    with running(argv) as p:
+        p.wait_for_output(r'the configured defaults cannot be planned \(fatrop needs the stage structure', timeout=30.0)
+        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(), timeout=60.0, resend=10.0)
+        assert not res.success and 'fatrop needs the stage structure' in res.message, res.message
+        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(method='hermite_simpson'), timeout=60.0, resend=10.0)
+        assert res.success and 'cost 58.8076' in res.message, res.message
 
 
 @pytest.mark.parametrize('solve_timeout, answer', [(30.0, 'cost 58.8076'), (1e-4, 'fatrop: no answer within')])

@@ -65,6 +65,23 @@ class PlannerNode(ConfiguredNode):
                                    callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f'planning for {p["robot"]} ({", ".join(self.planner.model.state_names)}); '
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
+        threading.Thread(target=self._prepare, name='planner_prepare', daemon=True).start()
+
+    def _prepare(self):
+        """Build the defaults' solver before the first request needs it, holding the solver's turn: a request
+        that comes meanwhile waits for it, as it would for its own build."""
+        started = time.monotonic()
+        try:
+            with self._turn():
+                built = self.planner.prepare()
+        except ValueError as e:
+            self.get_logger().warn(f'the configured defaults cannot be planned ({e}); requests that change '
+                                   'them still can')
+            return
+        except Exception:  # the request that needs it gets the same error as its answer
+            self.get_logger().error(f'building the defaults\' solver failed:\n{traceback.format_exc()}')
+            return
+        self.get_logger().info(f'ready: {built} ({time.monotonic() - started:.2f} s)')
 
     def on_plan(self, req, res):
         res, publish = self._plan(req, res)
