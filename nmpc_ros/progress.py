@@ -48,12 +48,11 @@ class Progress(ca.Callback):
         return ca.Sparsity.dense(size) if size is not None else ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        self.iteration += 1
+        if self.listener is None:  # nobody asks: no conversions
+            return [0]
         values = dict(zip((ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())), arg))
         g = np.array(values['g']).ravel()
         violation = float(np.max(np.maximum(0.0, np.maximum(self.lbg - g, g - self.ubg)), initial=0.0))
-        stop = False
-        if self.listener is not None:
-            stop = bool(self.listener(self.iteration, float(values['f']), violation,
-                                      time.perf_counter() - self.started))
-        self.iteration += 1
+        stop = self.listener(self.iteration - 1, float(values['f']), violation, time.perf_counter() - self.started)
         return [1 if stop else 0]
