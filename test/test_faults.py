@@ -121,7 +121,8 @@ def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ro
         assert all(h.accepted for h in handles)
         ros.spin_for(0.5)   # the waiting goals' executions have begun (each holds an executor thread)
         started = time.monotonic()
-        refused = ros.call(PlanTrajectory, name, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=10.0)
+        refused = ros.call(PlanTrajectory, name, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=10.0,
+                           resend=1.0)   # a refusal at once can beat the server's discovery of this fresh client
         assert not refused.success and refused.message.startswith('planner busy'), refused
         assert ros.parameters('planner_node', ['knots'], timeout=5.0) == {'knots': 50}
         assert time.monotonic() - started < 5.0

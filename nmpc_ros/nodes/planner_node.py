@@ -40,6 +40,7 @@ from .runner import main_for
 SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
 MAX_WAITING = 4   # requests (service calls and action goals) that may wait behind the running solve
 REPORT_DELAY_S = 0.005   # [s] from a service's answer to its plan's ~/trajectory and /diagnostics
+FEEDBACK_WAIT_S = 1.0    # [s] a goal's solve waits at most this for a subscriber of the action's feedback
 
 
 class Busy(Exception):
@@ -60,6 +61,7 @@ class PlannerNode(ConfiguredNode):
         self.reporter.start()
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
+        self.feedback_topic = self.resolve_topic_name('~/plan_trajectory') + '/_action/feedback'
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT,
                                    callback_group=ReentrantCallbackGroup())
@@ -98,13 +100,18 @@ class PlannerNode(ConfiguredNode):
                 self.get_logger().error(traceback.format_exc())
 
     def on_goal(self, goal):
-        """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
+        """The action: the service's answer as the result, a feedback per iteration, stopped on cancel. The solve
+        starts once this node has discovered a reader of the feedback (FEEDBACK_WAIT_S at most): a fresh client's
+        goal can arrive before that, and a fast solve's feedback would then all go to nobody."""
         def feedback(iteration, objective, violation, elapsed):
             time.sleep(self.slow)
             goal.publish_feedback(PlanTrajectoryAction.Feedback(
                 iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
             return goal.is_cancel_requested
 
+        deadline = time.monotonic() + FEEDBACK_WAIT_S
+        while self.count_subscribers(self.feedback_topic) == 0 and time.monotonic() < deadline:
+            time.sleep(0.005)
         res, publish = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
         publish()
         if goal.is_cancel_requested:
