@@ -127,18 +127,20 @@ class Planner:
 
     def prepare(self) -> str:
         """Build the solver that a request with every field left to its default uses, so that the first such
-        request only solves; not the flat method's (none) nor a JIT solver (its compile, tens of seconds,
-        stays with the first request that needs it rather than competing with whatever starts beside the
-        planner). Returns what it did; ValueError: the defaults cannot be solved (such a request is refused
-        with the same reason)."""
+        request only solves; not the flat method's (none) nor one that compiles C (a JIT fatrop; ilqr and ddp,
+        whose derivatives are compiled): a compile, seconds to tens of seconds, stays with the first request
+        that needs it rather than competing with whatever starts beside the planner. Returns what it did;
+        ValueError: the defaults cannot be solved (such a request is refused with the same reason)."""
         p = self.p
         what = f'{p["method"]}, N = {p["knots"]}{", free final time" if p["free_final_time"] else ""}'
         if p['method'] == flatness.METHOD:
             return f'{what}: needs no solver'
-        if p['method'] not in ddp.METHODS and problems.solver_options(p).get('jit'):
+        if p['method'] in ddp.METHODS:
+            return f'{what}: its compiled derivatives are built by the first request'
+        if p['solver'] not in SOLVERS_WITH_PROGRESS and problems.solver_options(p).get('jit'):
             return f'{what}: its JIT-compiled {p["solver"]} is loaded, or compiled, by the first request'
         self.solver_for(p['method'], p['knots'], p['free_final_time'])
-        return f'{what}{"" if p["method"] in ddp.METHODS else " with " + p["solver"]}: solver built'
+        return f'{what} with {p["solver"]}: solver built'
 
     def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0,
              free_final_time=None, robot: str = '', listener=None) -> Plan:

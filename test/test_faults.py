@@ -108,7 +108,7 @@ def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ro
     goals are served in turn (each, cancelled, stops after its first iteration)."""
     planner = spawn(node_argv('planner_node', CARTPOLE_YAML),
                     env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='0.5'))
-    planner.wait_for_output('planning for cartpole', timeout=30.0)
+    planner.wait_for_output('ready: ', timeout=30.0)   # the start-up build holds the solver's turn until then
     name = '/planner_node/plan_trajectory'
     client = ActionClient(ros.node, PlanAction, name)
     try:

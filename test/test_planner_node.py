@@ -112,9 +112,9 @@ def test_defaults_that_cannot_be_solved_are_said_at_start_and_other_requests_sti
     argv = node_argv('planner_node', launch_args.node_file('/trap/planner_node', values), None, '-r', '__ns:=/trap')
     with running(argv) as p:
         p.wait_for_output(r'the configured defaults cannot be planned \(fatrop needs the stage structure', timeout=30.0)
-        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(), timeout=60.0, resend=10.0)
+        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(), timeout=60.0, resend=2.0)  # fast answers
         assert not res.success and 'fatrop needs the stage structure' in res.message, res.message
-        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(method='hermite_simpson'), timeout=60.0, resend=10.0)
+        res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(method='hermite_simpson'), timeout=60.0, resend=2.0)
         assert res.success and 'cost 58.8076' in res.message, res.message
 
 

@@ -12,7 +12,8 @@ the waiting ones stays free, so a solve never blocks the node's other callbacks 
 queries, cancel requests). After a service call the display trajectory and the diagnostics are published
 by a thread of their own, REPORT_DELAY_S after the answer: the resampled display trajectory takes
 milliseconds to build, which are then neither on the caller's round trip nor contending for the GIL while
-the answer goes out.
+the answer goes out. At start-up a thread of its own builds the solver of the configured problem (the
+request "{}"), holding the solver's turn, and logs "ready: ..."; see Planner.prepare.
 
 Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
 action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
@@ -100,18 +101,13 @@ class PlannerNode(ConfiguredNode):
                 self.get_logger().error(traceback.format_exc())
 
     def on_goal(self, goal):
-        """The action: the service's answer as the result, a feedback per iteration, stopped on cancel. The solve
-        starts once this node has discovered a reader of the feedback (FEEDBACK_WAIT_S at most): a fresh client's
-        goal can arrive before that, and a fast solve's feedback would then all go to nobody."""
+        """The action: the service's answer as the result, a feedback per iteration, stopped on cancel."""
         def feedback(iteration, objective, violation, elapsed):
             time.sleep(self.slow)
             goal.publish_feedback(PlanTrajectoryAction.Feedback(
                 iteration=iteration, objective=objective, constraint_violation=violation, elapsed=elapsed))
             return goal.is_cancel_requested
 
-        deadline = time.monotonic() + FEEDBACK_WAIT_S
-        while self.count_subscribers(self.feedback_topic) == 0 and time.monotonic() < deadline:
-            time.sleep(0.005)
         res, publish = self._plan(goal.request, PlanTrajectoryAction.Result(), feedback)
         publish()
         if goal.is_cancel_requested:
@@ -130,6 +126,8 @@ class PlannerNode(ConfiguredNode):
         joints = self.planner.model.joint_names
         try:
             with self._turn():
+                if listener is not None:
+                    self._await_feedback_reader()
                 plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
                                          knots=req.knots or None, method=req.method or None,
                                          dense_samples=req.dense_samples,
@@ -157,6 +155,14 @@ class PlannerNode(ConfiguredNode):
                          {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
                           'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
         return res, publish
+
+    def _await_feedback_reader(self):
+        """Wait, FEEDBACK_WAIT_S at most, until this node has discovered a reader of the action's feedback. A
+        fresh client's goal can arrive before that, and a fast solve's feedback would all go to nobody. A
+        heuristic: any client's reader counts, and discovering a reader is not yet matching it."""
+        deadline = time.monotonic() + FEEDBACK_WAIT_S
+        while self.count_subscribers(self.feedback_topic) == 0 and time.monotonic() < deadline:
+            time.sleep(0.005)
 
     @contextlib.contextmanager
     def _turn(self):

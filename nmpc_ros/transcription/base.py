@@ -170,7 +170,8 @@ class Transcription:
         """(x, u, r[, weights]) -> the running-cost integrand L (with the soft state-bound penalty, if any) as
         one SX Function. The methods build their interval once as an SX Function from it and ``f`` and call
         that at every interval (the call inlines it): the Python arithmetic on SX then runs once, not N times
-        (HS, N = 50: 67 -> 16 ms to transcribe; the NLP's expression graph is the same)."""
+        (HS, N = 50: 67 -> 16 ms to transcribe; the NLP's expression graph is the same, but for radau's cost,
+        summed in another order)."""
         ocp, m = self.ocp, self.ocp.model
         x, u, r = ca.SX.sym('x', m.nx), ca.SX.sym('u', m.nu), ca.SX.sym('r', ocp.nr)
         L = ocp.stage_cost(x, u, r)
