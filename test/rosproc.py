@@ -22,6 +22,8 @@ from rclpy.parameter import parameter_value_to_python as parameter_value_from
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 CARTPOLE_YAML = REPO / 'config' / 'cartpole.yaml'
+QUERY_RESEND_S = 10.0  # [s] a plan query unanswered this long is sent again (RosClient.call's resend; longer
+#                        than the plans the tests ask for, so that a slow answer is not asked for twice)
 
 
 def node_argv(executable, params_file=None, params=None, *ros_args) -> list:

@@ -8,7 +8,7 @@ from nmpc_interfaces.srv import PlanTrajectory
 from std_msgs.msg import Float64MultiArray
 
 from nmpc_ros.nodes.messages import trajectory_arrays
-from rosproc import CARTPOLE_YAML, Process, cli, node_argv, run, running
+from rosproc import CARTPOLE_YAML, QUERY_RESEND_S, Process, cli, node_argv, run, running
 
 COMMANDS = '/effort_controller/commands'
 
@@ -21,10 +21,10 @@ def test_plan_service_and_cli_give_the_same_ddp_plan(ros, tmp_path):
     with running(node_argv('planner_node', CARTPOLE_YAML)) as p:
         p.wait_for_output('planning for cartpole', timeout=30.0)
         res = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
-                       PlanTrajectory.Request(horizon=2.0, knots=50, method='ddp'), timeout=60.0, resend=10.0)
+                       PlanTrajectory.Request(horizon=2.0, knots=50, method='ddp'), timeout=60.0, resend=QUERY_RESEND_S)
         bad = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
                        PlanTrajectory.Request(free_final_time=True, knots=50, method='ilqr'), timeout=60.0,
-                       resend=10.0)
+                       resend=QUERY_RESEND_S)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)
     assert np.allclose(x, local['x'], atol=1e-9) and np.allclose(u, local['u'], atol=1e-9)

@@ -11,7 +11,7 @@ from nav_msgs.msg import Odometry
 from nmpc_interfaces.srv import PlanTrajectory
 
 from nmpc_ros.config import config_dir
-from rosproc import Process, cli, node_argv
+from rosproc import QUERY_RESEND_S, Process, cli, node_argv
 from sim_node.sim import CommandError, Simulator
 
 YAML = config_dir() / 'diffdrive.yaml'
@@ -106,13 +106,14 @@ def test_plain_twist_when_configured(ros, spawn):
 # -- planner_node ----------------------------------------------------------------------------------
 def test_planner_service_plans_by_flatness_and_refuses_bad_routes(ros, spawn):
     spawn(node_argv('planner_node', YAML))
-    ok = ros.call(PlanTrajectory, '/planner_node/plan_trajectory', PlanTrajectory.Request(), timeout=30.0, resend=10.0)
+    ok = ros.call(PlanTrajectory, '/planner_node/plan_trajectory', PlanTrajectory.Request(), timeout=30.0,
+                  resend=QUERY_RESEND_S)
     assert ok.success and ok.message.startswith('flatness: figure_eight'), ok.message
     assert ok.iterations == 0 and len(ok.trajectory.points) == 201
     assert ok.trajectory.joint_names == ['x', 'y', 'theta'] and len(ok.trajectory.points[0].velocities) == 0
     bad = ros.call(PlanTrajectory, '/planner_node/plan_trajectory',
                    PlanTrajectory.Request(goal=[2.0, 1.0, 0.0, 1.0, 4.0, 1.0, 0.0, 2.0], method='flatness'),
-                   timeout=30.0, resend=10.0)
+                   timeout=30.0, resend=QUERY_RESEND_S)
     assert not bad.success and 'waypoint 2 at [1.0, 0.0] coincides with waypoint 1' in bad.message
 
 

@@ -9,7 +9,7 @@ from nmpc_interfaces.action import PlanTrajectory as Action
 from nmpc_interfaces.srv import PlanTrajectory
 from rclpy.action import ActionClient
 
-from rosproc import CARTPOLE_YAML, Process, node_argv
+from rosproc import CARTPOLE_YAML, QUERY_RESEND_S, Process, node_argv
 
 NAME = '/planner_node/plan_trajectory'
 
@@ -21,7 +21,7 @@ def planner():
     p.stop()
 
 
-def send(ros, client, goal, planner, cancel_after=None, timeout=60.0, resend=10.0):
+def send(ros, client, goal, planner, cancel_after=None, timeout=60.0, resend=QUERY_RESEND_S):
     """(status, result, feedback list, goals sent) of ``goal``; cancel once ``cancel_after`` feedbacks arrived.
 
     A goal not accepted within ``resend`` s is sent again, as a new goal with its own feedback: in CI a
@@ -59,7 +59,7 @@ def test_feedback_per_iteration_and_the_services_result(ros, planner, record_pro
         assert ros.spin_until(client.server_is_ready, 30.0), planner.output
         fields = dict(horizon=2.0, knots=50, method='hermite_simpson', dense_samples=20)
         status, result, feedback, goals = send(ros, client, Action.Goal(**fields), planner)
-        service = ros.call(PlanTrajectory, NAME, PlanTrajectory.Request(**fields), timeout=60.0, resend=10.0)
+        service = ros.call(PlanTrajectory, NAME, PlanTrajectory.Request(**fields), timeout=60.0, resend=QUERY_RESEND_S)
     finally:
         client.destroy()
     if goals > 1:
@@ -83,7 +83,7 @@ def test_cancel_stops_the_solve(ros, planner):
         # ~4 s to solve on this machine (N = 400): cancelled after 3 iterations.
         status, result, feedback, _ = send(ros, client, Action.Goal(horizon=2.0, knots=400), planner, cancel_after=3)
         after = ros.call(PlanTrajectory, NAME, PlanTrajectory.Request(horizon=2.0, knots=20), timeout=30.0,
-                         resend=10.0)
+                         resend=QUERY_RESEND_S)
     finally:
         client.destroy()
     assert status == GoalStatus.STATUS_CANCELED and not result.success

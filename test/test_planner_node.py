@@ -11,7 +11,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nmpc_ros import config, launch_args
 from nmpc_ros.nodes.messages import trajectory_arrays
-from rosproc import CARTPOLE_YAML, cli, node_argv, run, running
+from rosproc import CARTPOLE_YAML, QUERY_RESEND_S, cli, node_argv, run, running
 
 SERVICE = '/planner_node/plan_trajectory'
 
@@ -35,7 +35,7 @@ def test_service_returns_the_in_process_cli_trajectory(ros, planner_proc, tmp_pa
     assert local['success'] and local['method'] == 'hermite_simpson' and local['robot'] == 'cartpole'
     assert np.allclose(local['x'][0], [0, 0, 0, 0]) and png.stat().st_size > 10_000
     res = ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=50, method='hermite_simpson'), timeout=60.0,
-                   resend=10.0)
+                   resend=QUERY_RESEND_S)
     assert res.success, res.message
     t, x, u = trajectory_arrays(res.trajectory)
     assert list(res.trajectory.joint_names) == ['slider', 'hinge']
@@ -68,11 +68,12 @@ def test_cli_service_mode_gives_the_same_json(ros, planner_proc, tmp_path):
     (dict(horizon=2.0, knots=100000), 'out of range'),
 ])
 def test_malformed_requests_get_success_false_and_the_node_stays_up(ros, planner_proc, fields, words):
-    res = ros.call(PlanTrajectory, SERVICE, request(**fields), timeout=30.0, resend=10.0)
+    res = ros.call(PlanTrajectory, SERVICE, request(**fields), timeout=30.0, resend=QUERY_RESEND_S)
     assert not res.success and words in res.message, res.message
     assert not res.trajectory.points
     assert planner_proc.proc.poll() is None
-    assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=10), timeout=30.0, resend=10.0).success
+    assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=10), timeout=30.0,
+                    resend=QUERY_RESEND_S).success
 
 
 def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planner_proc):
@@ -81,7 +82,7 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
 
     with ros.record(DiagnosticArray, '/diagnostics', where=ours) as diags:
         assert ros.call(PlanTrajectory, SERVICE, request(horizon=2.0, knots=20), timeout=30.0,
-                        resend=10.0).success
+                        resend=QUERY_RESEND_S).success
         ros.spin_until(lambda: diags, 5.0)
     assert diags and diags[-1][1].status[0].level == b'\x00'
     latched = []  # a subscriber that arrives after the plan still gets it
@@ -99,7 +100,7 @@ def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
     """Issue 8.5: every field's zero/empty value means "as configured", horizon included; the node built
     that problem's solver at start-up, before any request."""
     planner_proc.wait_for_output(r'ready: hermite_simpson, N = 50 with ipopt: solver built \(\d', timeout=30.0)
-    res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0, resend=10.0)
+    res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0, resend=QUERY_RESEND_S)
     assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
     assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)
 
@@ -127,7 +128,7 @@ def test_fatrop_plans_in_a_bounded_child_of_the_node(ros, solve_timeout, answer)
     with running(argv) as p:
         p.wait_for_output('planning for cartpole', timeout=30.0)
         for _ in range(2):
-            res = ros.call(PlanTrajectory, '/fatrop' + SERVICE, request(), timeout=60.0, resend=10.0)
+            res = ros.call(PlanTrajectory, '/fatrop' + SERVICE, request(), timeout=60.0, resend=QUERY_RESEND_S)
             assert res.success == (solve_timeout > 1) and answer in res.message, res.message
             assert p.proc.poll() is None
 
