@@ -101,6 +101,7 @@ class Weights:
             if v.size != self.slices[name].stop - self.slices[name].start:
                 raise ValueError(f'{name}: needs {self.slices[name].stop - self.slices[name].start} values, got {v.size}')
             new[self.slices[name]] = v
+        new.flags.writeable = False   # (replaced, never changed in place: a controller may keep what it saw)
         self.values = new
 
     def get(self, name) -> np.ndarray:

@@ -61,7 +61,7 @@ def test_the_feedback_is_the_sqpmethod_rti_step_from_the_same_warm_start():
     x, x_ref, u_ref = balance(ctrl, 4)
     t = 4 * 0.05
     ctrl.prepare(t, x_ref, u_ref)
-    _, warm, q = ctrl.prepared
+    _, warm, q, _ = ctrl.prepared
     x_new = x + np.array([0.01, -0.02, 0.05, -0.1])  # a disturbance
     r = ctrl.step(x_new, x_ref, u_ref, t)
     assert r.success and r.status == 'RTI feedback' and q.regularized == 0
@@ -113,8 +113,9 @@ def test_a_qp_the_pivoting_cannot_solve_goes_to_qpoases_and_gets_the_optimum_osq
     basis, _ = np.linalg.qr(rng.normal(size=(n, n)))
     H = basis @ np.diag(np.logspace(-4, 6, n)) @ basis.T
     H = 0.5 * (H + H.T)
-    hard = replace(q, Hc=H, L=np.linalg.cholesky(H), c=1e3 * rng.normal(size=n), C=np.zeros_like(q.C),
-                   lo=-np.ones(n), hi=np.ones(n))
+    c = 1e3 * rng.normal(size=n)
+    hard = replace(q, Hc=H, L=np.linalg.cholesky(H), c=c, C=np.zeros_like(q.C), k=-np.linalg.solve(H, c),
+                   K=np.zeros_like(q.K), lo=-np.ones(n), hi=np.ones(n))
     with pytest.raises(RuntimeError, match='box QP'):
         box_qp(hard.Hc, hard.c, hard.lo, hard.hi, max_iter=100)
     split = ctrl.solver.split
@@ -133,8 +134,8 @@ def test_a_qp_the_pivoting_cannot_solve_goes_to_qpoases_and_gets_the_optimum_osq
 def test_the_stage_recursions_condense_as_the_dense_products_do(robot):
     """The condensed QP of the stage recursions (rti.condense, on the stages' own derivatives) against the dense
     computation from the whole NLP's exact Hessian and Jacobian (CasADi's, of the transcription's NLP): dX =
-    JX^-1 (residual + G Δx0 - JU dU) by a triangular solve, Hc = T'H T with T = [M; I], and its gradient terms;
-    at random points and multipliers (two controls on the quadrotor)."""
+    JX^-1 (residual + G Δx0 - JU dU) by a triangular solve (the recovery's state increments too), Hc = T'H T with
+    T = [M; I], and its gradient terms; at random points and multipliers (two controls on the quadrotor)."""
     from scipy.linalg import solve_triangular
     p = settings.configured(robot, solver='rti_split', **{'solver_options.rti_split.jit': False})
     ctrl = NMPC(problems.model_of(p), p, p['horizon_steps'], p['dt'], p['method'])
@@ -159,8 +160,10 @@ def test_the_stage_recursions_condense_as_the_dense_products_do(robot):
         s = np.zeros(w.size)
         s[X] = d
         scale = 1e-12 * (1 + np.abs(T.T @ H @ T).max())
-        assert np.abs(q.M - M).max() < 1e-12 * (1 + np.abs(M).max())
         assert np.abs(q.d - d).max() < 1e-12 * (1 + np.abs(d).max())
+        dx0, dU = rng.normal(size=split.nx), rng.normal(size=U.size)   # the recovery's dX = d + D Δx0 + M dU
+        dX = split.expand(q, q.x0 + dx0, dU)[0][X] - q.w[X]
+        assert np.abs(dX - (d + D @ dx0 + M @ dU)).max() < 1e-12 * (1 + np.abs(M).max() + np.abs(D).max())
         Hc = q.Hc - q.regularized * np.eye(U.size)   # (random multipliers: often lifted to positive definite)
         assert np.abs(Hc - T.T @ H @ T).max() < scale and np.abs(q.Hc - q.Hc.T).max() == 0
         assert np.abs(q.c - T.T @ (H @ s + grad)).max() < 1e-12 * (1 + np.abs(q.c).max())

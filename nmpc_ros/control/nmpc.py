@@ -79,7 +79,12 @@ class NMPC:
         self.rebuilt = None           # a solver built in the background with new options (see set_options)
         self.feasible_tol = params['feasible_tolerance']
         self.previous, self.previous_t = None, 0.0
-        self.prepared = None          # (t [s], warm start, rti_split's Prepared or None) for the next step
+        self.prepared = None          # (t [s], warm start, rti_split's Prepared or None, (x_ref, u_ref, weights))
+        self._p = None                # ((x_ref, u_ref, weights), p) of the last _parameters
+        self._knot_times = dt * np.arange(N + 1)   # [s] of a horizon's knots from its start
+        self._solution_times = np.linspace(0.0, N * dt, N + 1)   # (as a solve's Trajectory has them)
+        for a in (self._knot_times, self._solution_times):
+            a.flags.writeable = False
 
     def _build(self, tr, options) -> OCPSolver:
         """The solver of the configured kind for solver ``options``: an nlpsol, or for codegen the rti
@@ -135,10 +140,28 @@ class NMPC:
             q = split and split.prepare(warm.w, warm.lam_g, self._parameters(warm.w[split.x0_rows], x_ref, u_ref))
         except FloatingPointError:  # the step prepares again and fails with the reason
             q = None
-        self.prepared = (t, warm, q) if q is not None or not split else None
+        self.prepared = (t, warm, q, self._references(x_ref, u_ref)) if q is not None or not split else None
 
     def _parameters(self, x, x_ref, u_ref) -> np.ndarray:
-        return self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]))
+        """The NLP's p for state x and these references; what follows x0 is reused while the references and
+        the weights are the same read-only arrays (a setpoint's, unchanged weights)."""
+        refs, cached = self._references(x_ref, u_ref), self._p
+        if cached is None or not all(_unchanged(a, b) for a, b in zip(cached[0], refs)):
+            p = self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]))
+            cached = self._p = refs, p
+        p = cached[1].copy()
+        p[:self.model.nx] = x
+        return p
+
+    def _references(self, x_ref, u_ref) -> tuple:
+        """What the parameters hold beyond x0 and the horizon: the references and the cost weights."""
+        weights = self.ocp.weights
+        return x_ref, u_ref, None if weights is None else weights.values
+
+    def _same_references(self, prepared, x_ref, u_ref) -> bool:
+        """Whether ``prepared`` was made for these references and the current weights."""
+        now = self._references(x_ref, u_ref)
+        return all(_unchanged(a, b) or np.array_equal(a, b) for a, b in zip(prepared[3], now))
 
     def _warm(self, prepared, t: float):
         """The warm start for a step at t [s]: the ``prepared`` one if it was prepared for t."""
@@ -148,7 +171,7 @@ class NMPC:
 
     def horizon_times(self, t0: float) -> np.ndarray:
         """Absolute times [s] of the N + 1 knots of a horizon starting at t0."""
-        return t0 + self.dt * np.arange(self.N + 1)
+        return t0 + self._knot_times
 
     def warm_start(self, elapsed: float):
         """The previous solution moved ``elapsed`` s forward: shifted by whole intervals, and when
@@ -204,12 +227,11 @@ class NMPC:
         cold guess instead, as a failed step would only later (a WARN that says so)."""
         started, split, T = time.perf_counter(), self.solver.split, self.N * self.dt
         t = self.previous_t + self.dt if t is None else t
-        p = self._parameters(x, x_ref, u_ref)
-        nx = self.model.nx
-        ready = prepared is not None and np.array_equal(prepared[2].p[nx:], p[nx:])  # (at any time: see _feedback)
+        ready = prepared is not None and self._same_references(prepared, x_ref, u_ref)  # (at any time: see above)
         try:
             q = prepared[2] if ready else None
             overflowed = False
+            p = None if ready else self._parameters(x, x_ref, u_ref)
             if q is None and self.previous is not None and 0 <= t - self.previous_t < T:
                 warm = self._warm(prepared, t)
                 try:
@@ -240,15 +262,21 @@ class NMPC:
         (q, x0, dU, t), self.pending = self.pending, None
         tr = self.solver.transcription
         w, lam_x, lam_g, p, f, g, v = self.solver.split.expand(q, x0, dU)
-        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(lam_g))):
+        if not np.isfinite(w.sum() + lam_g.sum()):   # (a NaN or inf in either; or beyond overflow)
             return None
-        violation = float(max(np.max(tr.lbg - g, initial=0.0), np.max(g - tr.ubg, initial=0.0)))
-        self.previous = Trajectory(t=np.linspace(0.0, v['T'], tr.N + 1), x=v['X'], u=v['U'], cost=f,
+        violation = float(np.abs(g - tr.lbg).max(initial=0.0))   # (rti_split's constraints are equalities)
+        t_knots = self._solution_times if v['T'] == self.N * self.dt else np.linspace(0.0, v['T'], tr.N + 1)
+        self.previous = Trajectory(t=t_knots, x=v['X'], u=v['U'], cost=f,
                                    status='RTI', iterations=1, transcription=tr, w=w, lam_x=lam_x, lam_g=lam_g,
                                    raw={k: val for k, val in v.items() if k not in ('T', 'X', 'U')},
                                    violation=violation)
         self.previous_t = t
         return self.previous
+
+
+def _unchanged(a, b) -> bool:
+    """a is b and holds the same values it held: a read-only array (or None)."""
+    return a is b and (a is None or not a.flags.writeable)
 
 
 def _stop(solver: OCPSolver):

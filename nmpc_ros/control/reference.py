@@ -1,4 +1,6 @@
 """References for the controllers: a fixed setpoint, or a planned trajectory held at its end."""
+import math
+
 import numpy as np
 
 
@@ -7,11 +9,17 @@ class Setpoint:
 
     def __init__(self, x_ref, u_ref):
         self.x_ref, self.u_ref = np.asarray(x_ref, float), np.asarray(u_ref, float)
+        self._rows = {}   # len(t) -> the arrays ``at`` returns (read only: the same ones every step)
 
     def at(self, t):
-        """(x_ref (len(t), nx), u_ref (len(t), nu)) at times t [s]."""
+        """(x_ref (len(t), nx), u_ref (len(t), nu)) at times t [s], read only."""
         n = len(np.atleast_1d(t))
-        return np.tile(self.x_ref, (n, 1)), np.tile(self.u_ref, (n, 1))
+        if n not in self._rows:
+            rows = np.tile(self.x_ref, (n, 1)), np.tile(self.u_ref, (n, 1))
+            for a in rows:
+                a.flags.writeable = False
+            self._rows[n] = rows
+        return self._rows[n]
 
 
 class PlanReference:
@@ -62,14 +70,14 @@ class AngleTracker:
 
     def __call__(self, x, x_ref) -> np.ndarray:
         x = np.array(x, float)
-        if not self.angles:
-            return x
-        a = x[self.angles]
-        if self.last is not None:
-            a = self.last + (a - self.last + np.pi) % (2 * np.pi) - np.pi
-        ref = np.asarray(x_ref, float)[self.angles]
-        far = np.abs(a - ref) > 1.5 * np.pi
-        a = np.where(far, a - 2 * np.pi * np.round((a - ref) / (2 * np.pi)), a)
-        self.last = a
-        x[self.angles] = a
+        last, turn = self.last, 2 * math.pi   # (Python floats: an angle or two, once per control step)
+        for j, i in enumerate(self.angles):
+            a = float(x[i])
+            if last is not None:
+                a = last[j] + (a - last[j] + math.pi) % turn - math.pi
+            d = a - float(x_ref[i])
+            if abs(d) > 1.5 * math.pi:
+                a -= turn * round(d / turn)
+            x[i] = a
+        self.last = x[self.angles].tolist() if self.angles else None
         return x

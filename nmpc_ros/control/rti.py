@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 from scipy.linalg import cho_solve
+from scipy.linalg.lapack import dposv
 
 from ..buffered import Buffered
 from ..ddp.casadi_derivatives import discrete_stage, stage_data_size, terminal_function
@@ -113,7 +114,7 @@ def _reversed(M: ca.MX, width: int) -> ca.MX:
 
 
 def condense(A, B, b, b_init, Q, S, R, q, r, QN, qN, G0) -> tuple:
-    """(d, D, M, Hc, c, C) of the condensed QP from the stage blocks (MX, horizontally concatenated over the
+    """(d, Hc, c, C) of the condensed QP from the stage blocks (MX, horizontally concatenated over the
     stages k < N: A, B (nx, N·nx), (nx, N·nu); b (nx, N); Q, S, R, q, r likewise; QN (nx, nx), qN (nx, 1);
     b_init (nx, 1); G0 (nx, nx) dx_0's sensitivity to Δx0), by the stage recursions mapped over the stages
     (code that grows with N, not N²; O(N² nx² nu) operations). Forward: the offsets d_{k+1} = A_k d_k + b_k,
@@ -127,11 +128,11 @@ def condense(A, B, b, b_init, Q, S, R, q, r, QN, qN, G0) -> tuple:
     nU = N * nu
     Ak, Bk, bk, e = ca.SX.sym('A', nx, nx), ca.SX.sym('B', nx, nu), ca.SX.sym('b', nx), ca.SX.sym('e', 1, N)
     dk, Dk, Gk = ca.SX.sym('d', nx), ca.SX.sym('D', nx, nx), ca.SX.sym('G', nx, nU)
-    Dn, Gn = ca.mtimes(Ak, Dk), ca.mtimes(Ak, Gk) + ca.kron(e, Bk)
+    Gn = ca.mtimes(Ak, Gk) + ca.kron(e, Bk)
     forward = ca.Function('rti_forward', [dk, Dk, Gk, Ak, Bk, bk, e],
-                          [ca.mtimes(Ak, dk) + bk, Dn, Gn, Dn.T, Gn.T]).mapaccum('rti_forward', N, 3)
+                          [ca.mtimes(Ak, dk) + bk, ca.mtimes(Ak, Dk), Gn, Gn.T]).mapaccum('rti_forward', N, 3)
     one_hot = ca.densify(ca.reshape(ca.DM.eye(N), 1, N * N))        # [e_0', ..., e_{N-1}']: stage k's column block
-    d1, D1, _, Dt, Mt = forward(b_init, G0, ca.DM.zeros(nx, nU), A, B, b, one_hot)
+    d1, D1, _, Mt = forward(b_init, G0, ca.DM.zeros(nx, nU), A, B, b, one_hot)
     d = ca.horzcat(b_init, d1)                                      # (nx, N + 1)
     Pk, lk, Qk, Sk, Rk, qk, rk = (ca.SX.sym(n, *shape) for n, shape in
                                   (('P', (nx, nx)), ('lam', (nx, 1)), ('Q', (nx, nx)), ('S', (nu, nx)),
@@ -151,7 +152,7 @@ def condense(A, B, b, b_init, Q, S, R, q, r, QN, qN, G0) -> tuple:
                        [ca.mtimes(Gi, Li.T), ca.kron(e.T, 0.5 * (diag_i + diag_i.T)), ca.mtimes(Li, Di).T]).map(N)
     lower_t, diagonal_t, Ct = rows(Lall, ca.horzcat(G0, D1[:, :(N - 1) * nx]), Gt, diag, one_hot)
     Hc = lower_t + lower_t.T + diagonal_t                           # (strictly lower) + (upper) + the blocks
-    return (ca.vec(d), ca.horzcat(ca.DM(G0).T, Dt).T, ca.horzcat(ca.DM.zeros(nU, nx), Mt).T, Hc, ca.vec(c), Ct.T)
+    return ca.vec(d), Hc, ca.vec(c), Ct.T
 
 
 @dataclass
@@ -165,11 +166,12 @@ class Prepared:
     L: np.ndarray         # (nU, nU) its lower Cholesky factor
     c: np.ndarray         # (nU,)
     C: np.ndarray         # (nU, nx): c + C Δx0
+    k: np.ndarray         # (nU,)
+    K: np.ndarray         # (nU, nx): the QP's unconstrained minimum k + K Δx0 = -Hc⁻¹(c + C Δx0)
+    u0: np.ndarray        # (nu,) w's first control
     lo: np.ndarray
     hi: np.ndarray        # (nU,) bounds of dU
-    d: np.ndarray         # (nX,) dX = d + D Δx0 + M dU
-    D: np.ndarray
-    M: np.ndarray
+    d: np.ndarray         # (nX,) the state increments' offsets: dX = d at Δx0 = 0, dU = 0
     blocks: np.ndarray    # the stage blocks A, B, Q, S, R, q, r, QN, qN packed (for the recovery)
     regularized: float    # added to Hc's diagonal to make it positive definite (0: none)
 
@@ -199,6 +201,8 @@ class RealTimeIteration:
         self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else ca.Function(*f),
                                                 dense=True) for f in self._functions())
         self.status = None   # the last box QP's active set (warm start of the next)
+        self._all_free = np.zeros(self.U.size, int)   # (read only)
+        self._all_free.flags.writeable = False
         self.qp = qpoases(self.U.size)  # when the pivoting does not converge (an ill-conditioned Hc)
         self.solved_by = None  # the last feedback's QP solver: 'pivoting' or 'qpOASES'
 
@@ -238,8 +242,8 @@ class RealTimeIteration:
                              'the integrator, the running and terminal costs): it cannot be condensed stage by stage')
 
     def _functions(self) -> tuple:
-        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, D, M, the stage blocks packed)
-        and of rti_expand (the stage blocks, w, p, d, D, M, Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g,
+        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, the stage blocks packed) and
+        of rti_expand (the stage blocks, w, p, d, Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g,
         the transcription's reader outputs there)."""
         tr, nx, nu, N = self.tr, self.nx, self.nu, self.tr.N
         nw, ng, nU = tr.lbw.size, tr.lbg.size, self.U.size
@@ -256,10 +260,11 @@ class RealTimeIteration:
                              gz[nx:]]).map(N)
         A, B, b, Q, S, Rs, q, rs = stage(X[:, :N], U, X[:, 1:], ca.reshape(lam_g[nx:], nx, N), R[:, :N], h)
         _, qN, QN = self.terminal(X[:, N], R[:, N])
-        d, D, M, Hc, c, C = condense(A, B, b, p[:nx] - X[:, 0], Q, S, Rs, q, rs, QN, qN, ca.DM(self.G[:nx]))
+        G0 = ca.DM(self.G[:nx])
+        d, Hc, c, C = condense(A, B, b, p[:nx] - X[:, 0], Q, S, Rs, q, rs, QN, qN, G0)
         blocks = [A, B, Q, S, Rs, q, rs, QN, qN]
         prepare = ('rti_prepare', [w, p, lam_g],
-                   [ca.densify(v) for v in (Hc, c, C, d, D, M, ca.vertcat(*[ca.vec(v) for v in blocks]))])
+                   [ca.densify(v) for v in (Hc, c, C, d, ca.vertcat(*[ca.vec(v) for v in blocks]))])
 
         packed = ca.MX.sym('blocks', sum(v.numel() for v in blocks))
         parts, at = [], 0
@@ -268,10 +273,15 @@ class RealTimeIteration:
             at += v.numel()
         A, B, Q, S, Rs, q, rs, QN, qN = parts
         w0, p0 = ca.MX.sym('w', nw), ca.MX.sym('p', p.numel())
-        d0, D0, M0 = ca.MX.sym('d', d.numel()), ca.MX.sym('D', *D.shape), ca.MX.sym('M', *M.shape)
-        dx0, dU = ca.MX.sym('dx0', nx), ca.MX.sym('dU', nU)
-        dX = d0 + ca.mtimes(D0, dx0) + ca.mtimes(M0, dU)
-        Xd, Ud = ca.reshape(dX, nx, N + 1), ca.reshape(dU, nu, N)
+        d0, dx0, dU = ca.MX.sym('d', d.numel()), ca.MX.sym('dx0', nx), ca.MX.sym('dU', nU)
+        Ud = ca.reshape(dU, nu, N)
+        # dX = d + e: the linearized dynamics' response e_0 = G0 Δx0, e_{k+1} = A_k e_k + B_k dU_k
+        ek, Ak, Bk, duk = ca.SX.sym('e', nx), ca.SX.sym('A', nx, nx), ca.SX.sym('B', nx, nu), ca.SX.sym('du', nu)
+        response = ca.Function('rti_response', [ek, Ak, Bk, duk],
+                               [ca.mtimes(Ak, ek) + ca.mtimes(Bk, duk)]).mapaccum('rti_response', N)
+        e0 = ca.mtimes(G0, dx0)
+        dX = d0 + ca.vec(ca.horzcat(e0, response(e0, A, B, Ud)))
+        Xd = ca.reshape(dX, nx, N + 1)
         # the QP's stationarity H dw + grad + J'lam_g + lam_x = 0 stage by stage, lam_x nonzero on controls only:
         # lam_N = -r_xN, lam_k = A_k'lam_{k+1} - r_xk, lam_x,uk = B_k'lam_{k+1} - r_uk
         Qk, Sk, Rk, qk, rk, dx, du = (ca.SX.sym(n, *shape) for n, shape in
@@ -293,7 +303,7 @@ class RealTimeIteration:
         lam_g1 = ca.vertcat(ca.vec(_reversed(lam_r, 1)), lam_N)
         w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
         f1, g1 = self.fg(w1, p1)
-        expand = ('rti_expand', [packed, w0, p0, d0, D0, M0, dx0, dU],
+        expand = ('rti_expand', [packed, w0, p0, d0, dx0, dU],
                   [ca.densify(v) for v in (w1, lam_x, lam_g1, p1, f1, g1, *tr.reader(w1, p1))])
         return prepare, expand
 
@@ -346,25 +356,36 @@ class RealTimeIteration:
         p = np.array(p, float)
         x0 = w[self.x0_rows]
         p[:self.nx] = x0
-        Hc, c, C, d, D, M, blocks = self._prepare(w, p, lam_g)
-        if not (np.all(np.isfinite(Hc)) and np.all(np.isfinite(c)) and np.all(np.isfinite(C))):
+        Hc, c, C, d, blocks = self._prepare(w, p, lam_g)
+        if not np.isfinite(Hc.sum() + c.sum() + C.sum()):   # (a NaN or inf in any; or beyond overflow)
             raise FloatingPointError(f'condensing overflowed: the state sensitivities over {self.tr.N} intervals '
                                      'grow beyond floating point (an unstable model over a long horizon); use fewer '
                                      'intervals or the solver rti')
         regularized = 0.0
-        try:
-            L = np.linalg.cholesky(Hc)
-        except np.linalg.LinAlgError:  # not positive definite: its lowest eigenvalue lifted to REGULARIZATION
+        rhs = -np.hstack([c, C])
+        L, kK, info = dposv(Hc, rhs, lower=1)   # the Cholesky factor and -Hc⁻¹ [c C] in one LAPACK call
+        if info > 0:  # not positive definite: its lowest eigenvalue lifted to REGULARIZATION
             regularized = REGULARIZATION * max(1.0, np.abs(Hc).max()) - np.linalg.eigvalsh(Hc)[0]
             Hc = Hc + regularized * np.eye(Hc.shape[0])
-            L = np.linalg.cholesky(Hc)
+            L, kK, info = dposv(Hc, rhs, lower=1)
+        if info:
+            raise np.linalg.LinAlgError(f'condensed Hessian: LAPACK dposv failed (info {info})')
         u = w[self.U]
-        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=L, c=c[:, 0], C=C, lo=self.lbu - u,
-                        hi=self.ubu - u, d=d[:, 0], D=D, M=M, blocks=blocks[:, 0], regularized=regularized)
+        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=np.tril(L), c=c[:, 0], C=C, k=kK[:, 0],
+                        K=kK[:, 1:], u0=w[self.u0], lo=self.lbu - u, hi=self.ubu - u, d=d[:, 0],
+                        blocks=blocks[:, 0], regularized=regularized)
 
     def feedback(self, q: Prepared, x0):
-        """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step."""
-        c = q.c + q.C @ (np.asarray(x0, float) - q.x0)
+        """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step. When the last
+        QP had no active bound and the unconstrained minimum is within the bounds, that is the solution (the
+        pivoting's first iteration, two products and the bound test: no factor solved on the state's path)."""
+        dx0 = np.asarray(x0, float) - q.x0
+        if self.status is None or not self.status.any():
+            dU = q.k + q.K @ dx0
+            if (dU >= q.lo).all() and (dU <= q.hi).all():
+                self.status, self.solved_by = self._all_free, 'pivoting'
+                return q.u0 + dU[:q.u0.size], dU
+        c = q.c + q.C @ dx0
         try:
             dU, self.status, _ = box_qp(q.Hc, c, q.lo, q.hi, self.status, PIVOTING_ITER, q.L)
             self.solved_by = 'pivoting'
@@ -376,12 +397,11 @@ class RealTimeIteration:
             scale = TOL * (1.0 + np.abs(c).max(initial=0.0))
             self.status = np.where(dU <= q.lo + scale, -1, np.where(dU >= q.hi - scale, 1, 0))
             self.solved_by = 'qpOASES'
-        return q.w[self.u0] + dU[:self.u0.size], dU
+        return q.u0 + dU[:q.u0.size], dU
 
     def expand(self, q: Prepared, x0, dU):
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
         parameters p with x0, the NLP's cost f and constraints g (ng,) there, the transcription's ``read`` of
         w + dw); the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
-        w, lam_x, lam_g, p, f, g, *read = self._expand(q.blocks, q.w, q.p, q.d, q.D, q.M,
-                                                       np.asarray(x0, float) - q.x0, dU)
+        w, lam_x, lam_g, p, f, g, *read = self._expand(q.blocks, q.w, q.p, q.d, np.asarray(x0, float) - q.x0, dU)
         return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0], self.tr.values(read)
