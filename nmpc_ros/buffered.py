@@ -55,7 +55,7 @@ class Buffered:
     def __call__(self, *args) -> list:
         buffer, evaluate, inputs, out = getattr(self._local, 'buffers', None) or self._buffers()
         for i, a in zip(inputs, args):
-            i[:] = np.ravel(a, order='F')
+            i[:] = a if getattr(a, 'ndim', 0) == 1 else np.ravel(a, order='F')
         evaluate()
         if buffer.ret():
             raise RuntimeError(f'{self.function.name()}: evaluation failed')

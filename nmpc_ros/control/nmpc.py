@@ -242,7 +242,8 @@ class NMPC:
                 guess = self.solver.transcription.initial_guess([0.0, T], np.vstack([x, x_ref[-1]]), u_ref[[0, -1]],
                                                                 T)
                 q = split.prepare(guess, np.zeros(split.G.shape[0]), p)
-            u, dU = split.feedback(q, x)
+            at = prepared[0] if ready else t   # (the time of the QP's horizon; the last QP's was previous_t)
+            u, dU = split.feedback(q, x, int(round((at - self.previous_t) / self.dt)) if self.previous else 0)
         except (RuntimeError, np.linalg.LinAlgError, FloatingPointError) as e:  # the warm start stays
             return StepResult(np.full(self.model.nu, np.nan), False, f'RTI feedback failed: {e}', 1,
                               time.perf_counter() - started, np.nan, None, converged=False)
@@ -261,10 +262,9 @@ class NMPC:
             return self.previous
         (q, x0, dU, t), self.pending = self.pending, None
         tr = self.solver.transcription
-        w, lam_x, lam_g, p, f, g, v = self.solver.split.expand(q, x0, dU)
+        w, lam_x, lam_g, f, violation, v = self.solver.split.expand(q, x0, dU)
         if not np.isfinite(w.sum() + lam_g.sum()):   # (a NaN or inf in either; or beyond overflow)
             return None
-        violation = float(np.abs(g - tr.lbg).max(initial=0.0))   # (rti_split's constraints are equalities)
         t_knots = self._solution_times if v['T'] == self.N * self.dt else np.linspace(0.0, v['T'], tr.N + 1)
         self.previous = Trajectory(t=t_knots, x=v['X'], u=v['U'], cost=f,
                                    status='RTI', iterations=1, transcription=tr, w=w, lam_x=lam_x, lam_g=lam_g,

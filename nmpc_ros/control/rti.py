@@ -52,26 +52,29 @@ def box_qp(H, c, lo, hi, status=None, max_iter: int = 100, factor=None):
     """min ½ x'H x + c'x s.t. lo <= x <= hi for a positive definite H (n, n), by block principal pivoting
     (all wrong variables change sides at once; one at a time, the last wrong one, when that stops making
     progress, which ends in finitely many steps). status (n,) in {-1: at lo, 0: free, 1: at hi} is the
-    guess of the active set (None: all free); factor: H's lower Cholesky factor, which solves an iteration
-    with every variable free (one triangular pair instead of a factorization). Returns (x (n,), status,
-    iterations); RuntimeError if max_iter is reached."""
+    guess of the active set (None: all free); factor: H's Cholesky factor in its lower triangle (the upper
+    one is not read), which solves an iteration with every variable free (one triangular pair instead of a
+    factorization). Returns (x (n,), status, iterations); RuntimeError if max_iter is reached."""
     n = c.size
     s = np.zeros(n, int) if status is None else np.where(np.isfinite(np.where(status < 0, lo, hi)), status, 0)
     scale = TOL * (1.0 + np.abs(c).max(initial=0.0))
+    below, above = lo - scale, hi + scale
     best, stalled = n + 1, 0
     for it in range(1, max_iter + 1):
         free = s == 0
         if factor is not None and free.all():  # the unconstrained minimum: feasible, or the bounds it violates
             x = cho_solve((factor, True), -c, check_finite=False)
-            wrong = (x < lo - scale) | (x > hi + scale)
+            wrong = (x < below) | (x > above)
         else:
             x = np.where(s < 0, lo, np.where(s > 0, hi, 0.0))
-            if free.any():
-                rhs = -(c[free] + H[np.ix_(free, ~free)] @ x[~free])
-                x[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+            F = np.flatnonzero(free)
+            if F.size:  # H_FF x_F = -(c_F + H_FB x_B); x is 0 on F here, so H_F: x is H_FB x_B
+                HF = H[F]
+                _, x[F], info = dposv(HF[:, F], -(c[F] + HF @ x), lower=1)   # (H_FF: positive definite)
+                if info:
+                    raise np.linalg.LinAlgError(f'box QP: LAPACK dposv failed on the free block (info {info})')
             grad = H @ x + c
-            wrong = (free & ((x < lo - scale) | (x > hi + scale))) | ((s < 0) & (grad < -scale)) | \
-                    ((s > 0) & (grad > scale))
+            wrong = (free & ((x < below) | (x > above))) | ((s < 0) & (grad < -scale)) | ((s > 0) & (grad > scale))
         count = int(wrong.sum())
         if count == 0:
             return np.clip(x, lo, hi), s, it
@@ -163,7 +166,7 @@ class Prepared:
     p: np.ndarray
     x0: np.ndarray        # (nx,) the initial state assumed (that of w)
     Hc: np.ndarray        # (nU, nU), positive definite
-    L: np.ndarray         # (nU, nU) its lower Cholesky factor
+    L: np.ndarray         # (nU, nU) its Cholesky factor in the lower triangle (the upper one is Hc's)
     c: np.ndarray         # (nU,)
     C: np.ndarray         # (nU, nx): c + C Δx0
     k: np.ndarray         # (nU,)
@@ -198,8 +201,9 @@ class RealTimeIteration:
         self._same_nlp()
         options = options or {}
         jit = options.get('jit', False)
-        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else ca.Function(*f),
-                                                dense=True) for f in self._functions())
+        self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else ca.Function(*f))
+                                       for f in self._functions())   # (dense outputs: their elements, flat)
+        self._read_shapes = [self._expand.function.size_out(i) for i in range(5, self._expand.function.n_out())]
         self.status = None   # the last box QP's active set (warm start of the next)
         self._all_free = np.zeros(self.U.size, int)   # (read only)
         self._all_free.flags.writeable = False
@@ -264,7 +268,7 @@ class RealTimeIteration:
         d, Hc, c, C = condense(A, B, b, p[:nx] - X[:, 0], Q, S, Rs, q, rs, QN, qN, G0)
         blocks = [A, B, Q, S, Rs, q, rs, QN, qN]
         prepare = ('rti_prepare', [w, p, lam_g],
-                   [ca.densify(v) for v in (Hc, c, C, d, ca.vertcat(*[ca.vec(v) for v in blocks]))])
+                   [ca.densify(v) for v in (Hc, ca.horzcat(c, C), d, ca.vertcat(*[ca.vec(v) for v in blocks]))])
 
         packed = ca.MX.sym('blocks', sum(v.numel() for v in blocks))
         parts, at = [], 0
@@ -303,8 +307,10 @@ class RealTimeIteration:
         lam_g1 = ca.vertcat(ca.vec(_reversed(lam_r, 1)), lam_N)
         w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
         f1, g1 = self.fg(w1, p1)
+        # the largest |g - lbg| (the constraints are equalities), NaN if any g is not finite (fmax would skip a NaN)
+        violation = ca.norm_inf(g1 - ca.DM(tr.lbg)) + 0 * ca.sum1(g1)
         expand = ('rti_expand', [packed, w0, p0, d0, dx0, dU],
-                  [ca.densify(v) for v in (w1, lam_x, lam_g1, p1, f1, g1, *tr.reader(w1, p1))])
+                  [ca.densify(v) for v in (w1, lam_x, lam_g1, f1, violation, *tr.reader(w1, p1))])
         return prepare, expand
 
     @staticmethod
@@ -356,13 +362,15 @@ class RealTimeIteration:
         p = np.array(p, float)
         x0 = w[self.x0_rows]
         p[:self.nx] = x0
-        Hc, c, C, d, blocks = self._prepare(w, p, lam_g)
-        if not np.isfinite(Hc.sum() + c.sum() + C.sum()):   # (a NaN or inf in any; or beyond overflow)
+        Hc, cC, d, blocks = self._prepare(w, p, lam_g)
+        nU = self.U.size
+        Hc, cC = Hc.reshape((nU, nU), order='F'), cC.reshape((nU, 1 + self.nx), order='F')   # [c C]
+        if not np.isfinite(Hc.sum() + cC.sum()):   # (a NaN or inf in either; or beyond overflow)
             raise FloatingPointError(f'condensing overflowed: the state sensitivities over {self.tr.N} intervals '
                                      'grow beyond floating point (an unstable model over a long horizon); use fewer '
                                      'intervals or the solver rti')
         regularized = 0.0
-        rhs = -np.hstack([c, C])
+        rhs = -cC
         L, kK, info = dposv(Hc, rhs, lower=1)   # the Cholesky factor and -Hc⁻¹ [c C] in one LAPACK call
         if info > 0:  # not positive definite: its lowest eigenvalue lifted to REGULARIZATION
             regularized = REGULARIZATION * max(1.0, np.abs(Hc).max()) - np.linalg.eigvalsh(Hc)[0]
@@ -371,15 +379,20 @@ class RealTimeIteration:
         if info:
             raise np.linalg.LinAlgError(f'condensed Hessian: LAPACK dposv failed (info {info})')
         u = w[self.U]
-        return Prepared(w=np.array(w, float), p=p, x0=x0, Hc=Hc, L=np.tril(L), c=c[:, 0], C=C, k=kK[:, 0],
-                        K=kK[:, 1:], u0=w[self.u0], lo=self.lbu - u, hi=self.ubu - u, d=d[:, 0],
-                        blocks=blocks[:, 0], regularized=regularized)
+        return Prepared(w=w, p=p, x0=x0, Hc=Hc, L=L, c=cC[:, 0], C=cC[:, 1:], k=kK[:, 0],
+                        K=kK[:, 1:], u0=w[self.u0], lo=self.lbu - u, hi=self.ubu - u, d=d, blocks=blocks,
+                        regularized=regularized)
 
-    def feedback(self, q: Prepared, x0):
-        """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step. When the last
-        QP had no active bound and the unconstrained minimum is within the bounds, that is the solution (the
-        pivoting's first iteration, two products and the bound test: no factor solved on the state's path)."""
+    def feedback(self, q: Prepared, x0, shift: int = 0):
+        """(u_0 (nu,), dU (nU,)) for the measured state x0 (nx,): the one QP solve of the step. The last QP's
+        active set, moved ``shift`` intervals on (its horizon started that much earlier; the last interval's
+        repeated), is the guess of this one's. When it has no active bound and the unconstrained minimum is
+        within the bounds, that is the solution (the pivoting's first iteration: two products and the bound
+        test, no factor solved on the state's path)."""
         dx0 = np.asarray(x0, float) - q.x0
+        if shift > 0 and self.status is not None and self.status.any():
+            n = min(shift, self.tr.N) * self.nu
+            self.status = np.concatenate([self.status[n:], np.tile(self.status[-self.nu:], n // self.nu)])
         if self.status is None or not self.status.any():
             dU = q.k + q.K @ dx0
             if (dU >= q.lo).all() and (dU <= q.hi).all():
@@ -401,7 +414,8 @@ class RealTimeIteration:
 
     def expand(self, q: Prepared, x0, dU):
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
-        parameters p with x0, the NLP's cost f and constraints g (ng,) there, the transcription's ``read`` of
-        w + dw); the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
-        w, lam_x, lam_g, p, f, g, *read = self._expand(q.blocks, q.w, q.p, q.d, np.asarray(x0, float) - q.x0, dU)
-        return w[:, 0], lam_x[:, 0], lam_g[:, 0], p[:, 0], float(f[0, 0]), g[:, 0], self.tr.values(read)
+        NLP's cost f and its largest constraint violation there (for x0), the transcription's ``read`` of w + dw);
+        the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
+        w, lam_x, lam_g, f, violation, *read = self._expand(q.blocks, q.w, q.p, q.d, np.asarray(x0, float) - q.x0, dU)
+        read = [r.reshape(shape, order='F') for r, shape in zip(read, self._read_shapes)]
+        return w, lam_x, lam_g, float(f[0]), float(violation[0]), self.tr.values(read)
