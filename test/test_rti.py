@@ -82,6 +82,27 @@ def test_the_feedback_is_the_sqpmethod_rti_step_from_the_same_warm_start():
     assert mine.cost == pytest.approx(float(ref['f']), rel=1e-6)
 
 
+def test_each_feedback_is_the_box_qps_solution_found_from_no_guess():
+    """Through a swing-up from hanging (the force at its bounds for a part of it), prepared as the loop does,
+    each feedback (the prepared unconstrained minimum when no bound is active, else the pivoting from the last
+    active set moved with the horizon) is the solution box_qp finds from no guess."""
+    ctrl = controller()
+    x = np.zeros(4)
+    x_ref, u_ref = np.tile([0.0, math.pi, 0.0, 0.0], (ctrl.N + 1, 1)), np.zeros((ctrl.N + 1, 1))
+    active = 0
+    for k in range(30):
+        if k:
+            ctrl.prepare(0.05 * k, x_ref, u_ref)
+        r = ctrl.step(x, x_ref, u_ref, 0.05 * k)
+        assert r.success and (k == 0 or "state's path" not in r.status), r.status   # (prepared beforehand)
+        q, x0, dU, _ = ctrl.pending
+        expected, status, _ = box_qp(q.Hc, q.c + q.C @ (x0 - q.x0), q.lo, q.hi)
+        assert dU == pytest.approx(expected, abs=1e-9 * (1 + np.abs(expected).max()))
+        active += bool(status.any())
+        x = ctrl.finish().x[1]   # the next state: the one this step predicts
+    assert 3 <= active < 30   # both kinds of step were checked
+
+
 def test_a_step_prepared_beforehand_equals_one_prepared_on_the_states_path():
     ahead, late = controller(), controller()
     for ctrl in (ahead, late):
