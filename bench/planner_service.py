@@ -5,7 +5,9 @@ configured problem) R times, one at a time, and reports the median and p95 of th
 response, this process's clock), of the response's solve_time and of their difference: what a request
 costs beyond its solve (DDS both ways, the request's checks, the response's and the displayed trajectory's
 messages). The first request, sent once the node says it is ready (it builds the configured problem's
-solver at start-up) and the server has had SETTLE_S to discover this client, is reported apart.
+solver at start-up) and the server has had SETTLE_S to discover this client, is reported apart. The floor
+is measured in the same run: a server that does no work and answers with a response of the same size,
+spun as planner_node is (bench/peers/plan_echo.py), called the same way.
 
     python bench/planner_service.py [--requests R] [--solvers ipopt fatrop]
 """
@@ -30,6 +32,7 @@ from nmpc_ros.config import robot_file  # noqa: E402
 
 SERVICE = '/planner_node/plan_trajectory'
 TARGET_S = 2e-3  # round trip above the solve time (issue 13, target 4)
+ECHO = ROOT / 'bench' / 'peers' / 'plan_echo.py'
 SETTLE_S = 0.5  # [s] from ready to the first request: an answer to a client that the server has not
 #                 matched yet waits up to 100 ms, then is dropped (ros2/rmw_fastrtps#842)
 
@@ -45,28 +48,35 @@ def call(executor, client, timeout: float = 60.0):
     return future.result(), elapsed
 
 
-def measure(solver: str, requests: int, executor, node) -> dict:
-    """Start planner_node with ``solver``, time its requests, stop it (by PID)."""
-    proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
+def timed(proc, requests: int, executor, node) -> tuple:
+    """(first (response, round trip [s]), the next ``requests`` ones) of the server process ``proc`` once it
+    prints a line with 'ready' and the server has had SETTLE_S; stops it (by PID)."""
     client = node.create_client(PlanTrajectory, SERVICE)
     try:
-        def ready():  # the service is up and the node has built the configured problem's solver
-            return client.service_is_ready() and any('ready:' in line for line in proc.lines)
+        def ready():  # the service is up (planner_node: and it has built the configured problem's solver)
+            return client.service_is_ready() and any('ready' in line for line in proc.lines)
         if not rate.spin_until(executor, [proc], ready, rate.START_TIMEOUT_S):
-            raise SystemExit('bench: planner_node did not come up:\n' + '\n'.join(proc.lines[-20:]))
+            raise SystemExit(f'bench: {proc.name} did not come up:\n' + '\n'.join(proc.lines[-20:]))
         settled = time.monotonic() + SETTLE_S
         rate.spin_until(executor, [proc], lambda: time.monotonic() > settled, 2 * SETTLE_S)
-        first, first_s = call(executor, client)
-        runs = [call(executor, client) for _ in range(requests)]
+        return call(executor, client), [call(executor, client) for _ in range(requests)]
     finally:
         node.destroy_client(client)
         rate.stop_nodes([proc])
+
+
+def measure(solver: str, requests: int, executor, node) -> dict:
+    """Start planner_node with ``solver`` and time its requests."""
+    proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
+    (first, first_s), runs = timed(proc, requests, executor, node)
     if not first.success or not all(r.success for r, _ in runs):
         raise SystemExit(f'bench: a {solver} plan failed: {first.message}')
     trip = np.array([s for _, s in runs])
     solve = np.array([r.solve_time for r, _ in runs])
     return {'first': (first_s, first.solve_time), 'trip': trip, 'solve': solve, 'over': trip - solve,
-            'cost': first.cost, 'iterations': first.iterations}
+            'cost': first.cost, 'iterations': first.iterations,
+            'shape': (len(first.trajectory.points), len(first.trajectory.joint_names),
+                      len(first.trajectory.points[0].effort))}
 
 
 def main():
@@ -82,12 +92,16 @@ def main():
     executor.add_node(node)
     try:
         results = {s: measure(s, args.requests, executor, node) for s in args.solvers}
+        shape = results[args.solvers[0]]['shape']   # (points, joints, controls) of the response
+        echo = rate.QuietNode('plan_echo', [sys.executable, str(ECHO), *map(str, shape)])
+        floors = np.array([s for _, s in timed(echo, args.requests, executor, node)[1]])
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     print(f'\n{"solver":8} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
           f'{"p95":>6} {"over p50":>9} {"p95":>6}  [ms]  cost, iterations')
+    floor = np.median(floors)
     for s, r in results.items():
         p = {k: (1e3 * np.median(r[k]), 1e3 * np.percentile(r[k], 95)) for k in ('trip', 'solve', 'over')}
         print(f'{s:8} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
@@ -96,6 +110,10 @@ def main():
         met = np.median(r['over']) <= TARGET_S
         print(f'         round trip above the solve, median: target <= {1e3 * TARGET_S:g} ms: '
               f'{"met" if met else "NOT met"}')
+        print(f'         above the floor (a server that does no work, the same response): '
+              f'{1e3 * (np.median(r["over"]) - floor):.2f} ms')
+    print(f'floor: round trip to {ECHO.name} (the same {shape[0]}-point response, no work): median '
+          f'{1e3 * floor:.2f} ms, p95 {1e3 * np.percentile(floors, 95):.2f} ms; it bounds the target from below')
     print(f'load average at the end {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
 
 
