@@ -48,13 +48,13 @@ def call(executor, client, timeout: float = 60.0):
     return future.result(), elapsed
 
 
-def timed(proc, requests: int, executor, node) -> tuple:
+def timed(proc, requests: int, executor, node, ready_line: str) -> tuple:
     """(first (response, round trip [s]), the next ``requests`` ones) of the server process ``proc`` once it
-    prints a line with 'ready' and the server has had SETTLE_S; stops it (by PID)."""
+    prints a line holding ``ready_line`` and the server has had SETTLE_S; stops it (by PID)."""
     client = node.create_client(PlanTrajectory, SERVICE)
     try:
         def ready():  # the service is up (planner_node: and it has built the configured problem's solver)
-            return client.service_is_ready() and any('ready' in line for line in proc.lines)
+            return client.service_is_ready() and any(ready_line in line for line in proc.lines)
         if not rate.spin_until(executor, [proc], ready, rate.START_TIMEOUT_S):
             raise SystemExit(f'bench: {proc.name} did not come up:\n' + '\n'.join(proc.lines[-20:]))
         settled = time.monotonic() + SETTLE_S
@@ -68,7 +68,7 @@ def timed(proc, requests: int, executor, node) -> tuple:
 def measure(solver: str, requests: int, executor, node) -> dict:
     """Start planner_node with ``solver`` and time its requests."""
     proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
-    (first, first_s), runs = timed(proc, requests, executor, node)
+    (first, first_s), runs = timed(proc, requests, executor, node, 'ready: ')
     if not first.success or not all(r.success for r, _ in runs):
         raise SystemExit(f'bench: a {solver} plan failed: {first.message}')
     trip = np.array([s for _, s in runs])
@@ -94,7 +94,7 @@ def main():
         results = {s: measure(s, args.requests, executor, node) for s in args.solvers}
         shape = results[args.solvers[0]]['shape']   # (points, joints, controls) of the response
         echo = rate.QuietNode('plan_echo', [sys.executable, str(ECHO), *map(str, shape)])
-        floors = np.array([s for _, s in timed(echo, args.requests, executor, node)[1]])
+        floors = np.array([s for _, s in timed(echo, args.requests, executor, node, 'ready')[1]])
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -140,14 +140,15 @@ class NMPC:
             q = split and split.prepare(warm.w, warm.lam_g, self._parameters(warm.w[split.x0_rows], x_ref, u_ref))
         except FloatingPointError:  # the step prepares again and fails with the reason
             q = None
-        self.prepared = (t, warm, q, self._references(x_ref, u_ref)) if q is not None or not split else None
+        refs = tuple(a if a is None or not a.flags.writeable else a.copy() for a in self._references(x_ref, u_ref))
+        self.prepared = (t, warm, q, refs) if q is not None or not split else None   # (writable ones: as they were)
 
     def _parameters(self, x, x_ref, u_ref) -> np.ndarray:
         """The NLP's p for state x and these references; what follows x0 is reused while the references and
         the weights are the same read-only arrays (a setpoint's, unchanged weights)."""
         refs, cached = self._references(x_ref, u_ref), self._p
         if cached is None or not all(_unchanged(a, b) for a, b in zip(cached[0], refs)):
-            p = self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]))
+            p = self.solver.transcription.parameters(x, self.N * self.dt, np.hstack([x_ref, u_ref]), refs[2])
             cached = self._p = refs, p
         p = cached[1].copy()
         p[:self.model.nx] = x

@@ -77,7 +77,7 @@ class AngleTracker:
                 a = last[j] + (a - last[j] + math.pi) % turn - math.pi
             d = a - float(x_ref[i])
             if abs(d) > 1.5 * math.pi:
-                a -= turn * round(d / turn)
+                a = a - turn * round(d / turn) if math.isfinite(d) else math.nan   # (as numpy's: inf - inf)
             x[i] = a
         self.last = x[self.angles].tolist() if self.angles else None
         return x

@@ -246,9 +246,9 @@ class RealTimeIteration:
                              'the integrator, the running and terminal costs): it cannot be condensed stage by stage')
 
     def _functions(self) -> tuple:
-        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, c, C, d, the stage blocks packed) and
-        of rti_expand (the stage blocks, w, p, d, Δx0, dU) -> (w + dw, lam_x, lam_g, p with x0, f, g,
-        the transcription's reader outputs there)."""
+        """(name, inputs, outputs) of rti_prepare (w, p, lam_g) -> (Hc, [c C], d, the stage blocks packed) and
+        of rti_expand (the stage blocks, w, p, d, Δx0, dU) -> (w + dw, lam_x, lam_g, f, [the largest constraint
+        violation, Σ g], the transcription's reader outputs there)."""
         tr, nx, nu, N = self.tr, self.nx, self.nu, self.tr.N
         nw, ng, nU = tr.lbw.size, tr.lbg.size, self.U.size
         w, p, lam_g = ca.MX.sym('w', nw), ca.MX.sym('p', tr.nlp['p'].numel()), ca.MX.sym('lam_g', ng)
@@ -307,8 +307,8 @@ class RealTimeIteration:
         lam_g1 = ca.vertcat(ca.vec(_reversed(lam_r, 1)), lam_N)
         w1, p1 = w0 + dw, ca.vertcat(w0[self.x0_rows.tolist()] + dx0, p0[nx:])
         f1, g1 = self.fg(w1, p1)
-        # the largest |g - lbg| (the constraints are equalities), NaN if any g is not finite (fmax would skip a NaN)
-        violation = ca.norm_inf(g1 - ca.DM(tr.lbg)) + 0 * ca.sum1(g1)
+        # the largest |g - lbg| (the constraints are equalities); Σ g tells a NaN in g, which fmax would skip
+        violation = ca.vertcat(ca.norm_inf(g1 - ca.DM(tr.lbg)), ca.sum1(g1))
         expand = ('rti_expand', [packed, w0, p0, d0, dx0, dU],
                   [ca.densify(v) for v in (w1, lam_x, lam_g1, f1, violation, *tr.reader(w1, p1))])
         return prepare, expand
@@ -388,7 +388,8 @@ class RealTimeIteration:
         active set, moved ``shift`` intervals on (its horizon started that much earlier; the last interval's
         repeated), is the guess of this one's. When it has no active bound and the unconstrained minimum is
         within the bounds, that is the solution (the pivoting's first iteration: two products and the bound
-        test, no factor solved on the state's path)."""
+        test, no factor solved on the state's path); when it is not, the bounds it breaks are the pivoting's
+        guess."""
         dx0 = np.asarray(x0, float) - q.x0
         if shift > 0 and self.status is not None and self.status.any():
             n = min(shift, self.tr.N) * self.nu
@@ -398,6 +399,7 @@ class RealTimeIteration:
             if (dU >= q.lo).all() and (dU <= q.hi).all():
                 self.status, self.solved_by = self._all_free, 'pivoting'
                 return q.u0 + dU[:q.u0.size], dU
+            self.status = np.where(dU < q.lo, -1, np.where(dU > q.hi, 1, 0))   # (the pivoting's next guess)
         c = q.c + q.C @ dx0
         try:
             dU, self.status, _ = box_qp(q.Hc, c, q.lo, q.hi, self.status, PIVOTING_ITER, q.L)
@@ -416,6 +418,8 @@ class RealTimeIteration:
         """The whole step of the feedback's solution dU for state x0: (w + dw (nw,), lam_x (nw,), lam_g (ng,), the
         NLP's cost f and its largest constraint violation there (for x0), the transcription's ``read`` of w + dw);
         the multipliers from the QP's stationarity (lam_x nonzero on active bounds only)."""
-        w, lam_x, lam_g, f, violation, *read = self._expand(q.blocks, q.w, q.p, q.d, np.asarray(x0, float) - q.x0, dU)
+        w, lam_x, lam_g, f, (violation, g_sum), *read = self._expand(q.blocks, q.w, q.p, q.d,
+                                                                     np.asarray(x0, float) - q.x0, dU)
         read = [r.reshape(shape, order='F') for r, shape in zip(read, self._read_shapes)]
-        return w, lam_x, lam_g, float(f[0]), float(violation[0]), self.tr.values(read)
+        return (w, lam_x, lam_g, float(f[0]), float(violation) if np.isfinite(g_sum) else np.nan,
+                self.tr.values(read))
