@@ -266,8 +266,7 @@ class NMPC:
         w, lam_x, lam_g, f, violation, v = self.solver.split.expand(q, x0, dU)
         if not np.isfinite(w.sum() + lam_g.sum()):   # (a NaN or inf in either; or beyond overflow)
             return None
-        t_knots = self._solution_times if v['T'] == self.N * self.dt else np.linspace(0.0, v['T'], tr.N + 1)
-        self.previous = Trajectory(t=t_knots, x=v['X'], u=v['U'], cost=f,
+        self.previous = Trajectory(t=self._solution_times, x=v['X'], u=v['U'], cost=f,   # (a fixed horizon: N dt)
                                    status='RTI', iterations=1, transcription=tr, w=w, lam_x=lam_x, lam_g=lam_g,
                                    raw={k: val for k, val in v.items() if k not in ('T', 'X', 'U')},
                                    violation=violation)

@@ -203,7 +203,8 @@ class RealTimeIteration:
         jit = options.get('jit', False)
         self._prepare, self._expand = (Buffered(compiled_function(*f, options) if jit else ca.Function(*f))
                                        for f in self._functions())   # (dense outputs: their elements, flat)
-        self._read_shapes = [self._expand.function.size_out(i) for i in range(5, self._expand.function.n_out())]
+        expand = self._expand.function   # its last outputs are the transcription's reader's
+        self._read_shapes = [expand.size_out(i) for i in range(expand.n_out() - tr.reader.n_out(), expand.n_out())]
         self.status = None   # the last box QP's active set (warm start of the next)
         self._all_free = np.zeros(self.U.size, int)   # (read only)
         self._all_free.flags.writeable = False
@@ -392,8 +393,8 @@ class RealTimeIteration:
         guess."""
         dx0 = np.asarray(x0, float) - q.x0
         if shift > 0 and self.status is not None and self.status.any():
-            n = min(shift, self.tr.N) * self.nu
-            self.status = np.concatenate([self.status[n:], np.tile(self.status[-self.nu:], n // self.nu)])
+            k = min(shift, self.tr.N)
+            self.status = np.concatenate([self.status[k * self.nu:], np.tile(self.status[-self.nu:], k)])
         if self.status is None or not self.status.any():
             dU = q.k + q.K @ dx0
             if (dU >= q.lo).all() and (dU <= q.hi).all():
