@@ -4,11 +4,11 @@ Subscribes joint_states (any joint order; odom for a diff-drive base, see robot_
 loop (nmpc_ros.control.supervisor) and publishes effort_controller/commands (cmd_vel for a diff-drive
 base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (global, its status names
 carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1.
-A control step runs when a state arrives at or after the step's due time, on a grid of periods (1/``rate``)
-in the states' time: one period after the previous step's due time, or after its state's stamp if that was
-later (a step that fell behind does not make later ones catch up). So commands follow fresh states at the
-rate also when the states' spacing jitters around the period (a simulator in 2 ms ticks publishing at 200 Hz
-stamps its states 4 and 6 ms apart). States are taken and stepped on a thread
+A control step runs on the first state stamped at most half a period before the step's due time, on a
+grid of periods (1/``rate``) in the states' time; a step that ran more than half a period late moves the
+grid to its state (control/pacing.py). So commands follow fresh states at the rate also when the states'
+spacing jitters around the period (a simulator in 2 ms ticks publishing at 200 Hz stamps its states 4 and
+6 ms apart), and a late step does not make later ones catch up. States are taken and stepped on a thread
 of their own (nodes/dedicated.py), not by the executor, under the loop's lock (taken once it is held: never a
 state that aged while an executor callback held it); on a state the command is published first, then the
 predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
@@ -49,7 +49,7 @@ from visualization_msgs.msg import MarkerArray
 
 from .. import config, problems
 from ..priority import set_priority
-from ..control import settings
+from ..control import pacing, settings
 from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
 from . import robot_io
@@ -154,7 +154,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.stuck_reported = None    # the start time of the stuck step whose stack was logged
         self.configured_at, self.stepped = time.monotonic(), False
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
-        self.next_due = -float('inf')  # [s] in the states' time: a state stamped from then on is stepped
+        self.next_due = -float('inf')  # [s] in the states' time: the next step's due time (control/pacing.py)
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
@@ -234,7 +234,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         now = self.now()
         self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
         self.state_stamps.append(stamp)
-        if self.state[0] >= self.next_due - 1e-6:
+        if pacing.is_due(self.state[0], self.next_due, self.loop.period):
             self.control_step(arrived)
 
     def on_plan(self, msg: JointTrajectory):
@@ -435,8 +435,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
         self.stepped = True
         if x is not None and stamp > self.last_step_stamp:  # (a timer step on the same state moves nothing)
-            due = self.next_due + self.loop.period
-            self.next_due = due if due > stamp else stamp + self.loop.period
+            self.next_due = pacing.next_due(self.next_due, stamp, self.loop.period)
             self.last_step_stamp = stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
