@@ -4,7 +4,7 @@ import numpy as np
 
 from .. import config, problems
 from ..config import Param, ParameterError, non_negative, one_of, positive
-from ..priority import NICE
+from ..priority import NICE, REALTIME
 from ..solvers import SOLVERS
 from ..transcription import METHODS
 
@@ -63,6 +63,7 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
     Param('autostart', 'bool', True, 'configure and activate at start (false: wait for a lifecycle manager, '
           'e.g. ros2 lifecycle set /nmpc_node configure, then activate)'),
     NICE,
+    REALTIME,
     Param('min_subscribers', 'int', 0, 'hold the safe command until /effort_controller/commands has this many '
           'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
 ]

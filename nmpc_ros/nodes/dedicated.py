@@ -38,10 +38,11 @@ class _NotByTheExecutor(CallbackGroup):
 class DedicatedSubscription:
     """``node.create_subscription(msg_type, topic, callback, qos)`` served by the thread ``name``, the
     message taken and the callback run under ``lock`` (None: a lock of its own); an exception in the callback
-    is logged as an ERROR and the thread goes on. ``close`` stops the thread."""
+    is logged as an ERROR and the thread goes on. ``setup`` (if given) runs first on the thread (e.g. its
+    scheduling policy). ``close`` stops the thread."""
 
-    def __init__(self, node, msg_type, topic: str, callback, qos, name: str, lock=None):
-        self.node, self.callback = node, callback
+    def __init__(self, node, msg_type, topic: str, callback, qos, name: str, lock=None, setup=None):
+        self.node, self.callback, self.setup = node, callback, setup
         self.lock = threading.Lock() if lock is None else lock
         self.sub = node.create_subscription(msg_type, topic, lambda _: None, qos, callback_group=_NotByTheExecutor())
         self.topic_name = self.sub.topic_name
@@ -51,6 +52,8 @@ class DedicatedSubscription:
         self.thread.start()
 
     def _serve(self):
+        if self.setup is not None:
+            self.setup()
         wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.node.context.handle)
         while not self.stopping.is_set():
             with self.sub.handle, self.wake.handle:

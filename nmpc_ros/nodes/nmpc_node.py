@@ -48,7 +48,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from .. import config, problems
-from ..priority import set_priority
+from ..priority import set_priority, set_realtime
 from ..control import pacing, settings
 from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
@@ -196,10 +196,19 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         #              collection of them took 36 ms on a busy machine: a step that met one missed its deadline)
         with self.lock:  # last: its thread steps the loop from now on
             self.state_sub = DedicatedSubscription(self, self.io.state_type, self.io.state_topic, self.on_state,
-                                                   DEPTH_1, 'nmpc_state', self.lock)
+                                                   DEPTH_1, 'nmpc_state', self.lock, self.realtime)
             self.state_topic = self.state_sub.topic_name
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s; nice {os.getpriority(os.PRIO_PROCESS, 0)}')
+
+    def realtime(self):
+        """On the state thread, before its first state: SCHED_FIFO at ``realtime_priority`` (0: not asked)."""
+        priority = self.p['realtime_priority']
+        refused = set_realtime(priority) if priority else None
+        if refused:
+            self.get_logger().warn(refused)
+        elif priority:
+            self.get_logger().info(f'state thread: SCHED_FIFO priority {priority}')
 
     # -- inputs ---------------------------------------------------------------------------------------
     def now(self) -> float:
