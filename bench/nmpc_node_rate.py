@@ -4,12 +4,12 @@ balancing). Reports the achieved control rate and deadline misses (nmpc_node's /
 from a /joint_states stamp to the command's arrival, and the simulator's real-time factor.
 
     python bench/nmpc_node_rate.py [--duration S] [--runs R] [--params-file config/cartpole.yaml]
-                                   [--rate HZ] [--solver NAME] [--sim-time]
+                                   [--rate HZ] [--solver NAME] [--sim-time] [--param NAME=VALUE ...]
 
 --rate sets nmpc_node's control rate (the model's dt unchanged) and sim_node's /joint_states rate to it
-when above the file's 100 Hz (the node steps on the first state a period after the last one's); --solver
+when above the file's 100 Hz (the node steps once a period, control/pacing.py); --solver
 nmpc_node's solver; --sim-time runs nmpc_node on sim_node's /clock, as `nmpc-ros launch` does (default: wall
-time).
+time); --param another nmpc_node parameter (e.g. realtime_priority=0).
 
 This process is the observer: a separate process like the sim, subscribing /joint_states,
 /effort_controller/commands and /nmpc_node/predicted_trajectory. nmpc_node publishes its prediction right
@@ -57,8 +57,11 @@ def claim_domain_id():
 
 
 DOMAIN, _LOCK = claim_domain_id()
-os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
-                  PYTHONUNBUFFERED='1')
+os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED='1')
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+from nmpc_ros import dds  # noqa: E402
+
+dds.apply(os.environ)  # before rclpy: this observer on the nodes' DDS profile (loopback only), as under `make`
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -273,7 +276,7 @@ def report(lat: dict, node: dict, sim: dict, u: np.ndarray, duration: float, cpu
           f'{ms(lat["lat_dds_ms"], 99)} ms, max {ms(lat["lat_dds_ms"], 100)} ms')
     print(f'  /joint_states newer than the one used had arrived before the command in '
           f'{100 * np.mean(lat["newer"] > 0):.0f}% of steps (median {np.median(lat["newer"]):.0f} per step): the node '
-          f'steps on the first state a period after the last one\'s; a newer one came while it computed')
+          f'steps once a period (control/pacing.py); a newer one came while it computed')
     late = 1.5e3 / rate
     print(f'achieved rate (observer, prediction receive times): {1e3 / np.mean(per):.2f} Hz; period median '
           f'{ms(per)} ms, p99 {ms(per, 99)} ms, max {ms(per, 100)} ms; periods > {late:g} ms: '
@@ -360,13 +363,17 @@ def main():
     ap.add_argument('--rate', type=float, default=50.0, help='nmpc_node control rate [Hz]')
     ap.add_argument('--solver', default='', help='nmpc_node solver ("" = the file\'s)')
     ap.add_argument('--sim-time', action='store_true', help="nmpc_node on sim_node's /clock (use_sim_time)")
+    ap.add_argument('--param', action='append', default=[], metavar='NAME=VALUE',
+                    help='another nmpc_node parameter, e.g. realtime_priority=0 (repeatable)')
     args = ap.parse_args()
+    if any('=' not in a for a in args.param):
+        ap.error(f'--param takes NAME=VALUE, not {next(a for a in args.param if "=" not in a)!r}')
     nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {}),
-                   **({'use_sim_time': 'true'} if args.sim_time else {})}
+                   **({'use_sim_time': 'true'} if args.sim_time else {}), **dict(a.split('=', 1) for a in args.param)}
     sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}
     started = time.perf_counter()
-    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, '
-          f'ROS_AUTOMATIC_DISCOVERY_RANGE LOCALHOST; load average {load()} (1/5/15 min, {os.cpu_count()} cores))')
+    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, DDS profile '
+          f'{os.environ.get(dds.PROFILE_ENV) or "none"}; load average {load()} (1/5/15 min, {os.cpu_count()} cores))')
     rclpy.init()
     executor = SingleThreadedExecutor()
     runs = []
