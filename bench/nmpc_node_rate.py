@@ -58,10 +58,11 @@ def claim_domain_id():
 
 DOMAIN, _LOCK = claim_domain_id()
 os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED='1')
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 from nmpc_ros import dds  # noqa: E402
 
 dds.apply(os.environ)  # before rclpy: this observer on the nodes' DDS profile (loopback only), as under `make`
+# a profile of the user's own: not with LOCALHOST (the rmw would add a transport on every interface)
+os.environ.setdefault(dds.RANGE_ENV, 'SYSTEM_DEFAULT' if os.environ.get(dds.PROFILE_ENV) else 'LOCALHOST')
 
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -368,6 +369,9 @@ def main():
     args = ap.parse_args()
     if any('=' not in a for a in args.param):
         ap.error(f'--param takes NAME=VALUE, not {next(a for a in args.param if "=" not in a)!r}')
+    taken = {a.split('=', 1)[0] for a in args.param} & {'rate', 'solver', 'use_sim_time', 'min_subscribers'}
+    if taken:
+        ap.error(f'--param {", ".join(sorted(taken))}: set by this benchmark (--rate, --solver, --sim-time)')
     nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {}),
                    **({'use_sim_time': 'true'} if args.sim_time else {}), **dict(a.split('=', 1) for a in args.param)}
     sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}

@@ -1,4 +1,5 @@
-"""The DDS transports nmpc_ros runs with: loopback only (UDP on 127.0.0.1 and shared memory) by default.
+"""The DDS transports nmpc_ros runs with: loopback only by default (UDP on 127.0.0.1; shared memory is loaded, but
+the nodes announce UDP locators only, see the profile).
 
 The profile is config/dds/loopback.xml. Fast DDS 2.14 (the rmw of the ROS wheels) reads it from
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` when a process creates its participant (rclpy.init), so ``apply`` runs

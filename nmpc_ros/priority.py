@@ -54,6 +54,6 @@ def set_realtime(priority: int) -> Optional[str]:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
     except PermissionError as e:
         return (f'realtime_priority {priority} refused ({e.strerror}: it needs CAP_SYS_NICE or an RLIMIT_RTPRIO that '
-                f'allows it); the state thread runs at nice {os.getpriority(os.PRIO_PROCESS, 0)}, set '
-                f'realtime_priority: 0 to not ask')
+                f'allows it, and real-time time in its cgroup, e.g. a container\'s cpu.rt_runtime_us); the state '
+                f'thread runs at nice {os.getpriority(os.PRIO_PROCESS, 0)}, set realtime_priority: 0 to not ask')
     return None

@@ -68,11 +68,15 @@ class SolverProcess:
 
     def _fork(self):
         ours, theirs = socket.socketpair()
-        parent = os.getpid()
+        parent, nice = os.getpid(), os.getpriority(os.PRIO_PROCESS, 0)
         pid = os.fork()
         if pid == 0:
             try:
                 ours.close()
+                try:  # the caller's nice: forked by a SCHED_FIFO thread (SCHED_RESET_ON_FORK), it starts at 0
+                    os.setpriority(os.PRIO_PROCESS, 0, nice)
+                except PermissionError:
+                    pass
                 _serve(self.function, theirs, parent)
             finally:
                 os._exit(0)  # never the caller's atexit handlers or finalizers (ROS, DDS)

@@ -4,6 +4,7 @@ nmpc_node's state thread alone under SCHED_FIFO, and a priority a node may not t
 that says why, while it commands as usual."""
 import os
 import shutil
+import signal
 import subprocess
 
 import pytest
@@ -16,42 +17,57 @@ from rosproc import CARTPOLE_YAML, node_argv
 COMMANDS = '/effort_controller/commands'
 
 
-def task_field(pid: int, index: int) -> dict:
-    """{task id: field ``index`` (0 = state) after the name} of every thread of process ``pid``
+def task_fields(pid: int, *indices: int) -> dict:
+    """{task id: (fields ``indices`` after the name, 0 = state)} of every thread of process ``pid``
     (/proc/<pid>/task/<tid>/stat)."""
     out = {}
     for tid in os.listdir(f'/proc/{pid}/task'):
-        with open(f'/proc/{pid}/task/{tid}/stat') as f:
-            out[int(tid)] = int(f.read().rsplit(')', 1)[1].split()[index])
+        try:
+            with open(f'/proc/{pid}/task/{tid}/stat') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except FileNotFoundError:   # the thread ended meanwhile
+            continue
+        out[int(tid)] = tuple(int(fields[i]) for i in indices)
     return out
 
 
 def nice_of(pid: int) -> dict:
     """{task id: nice} of every thread of process ``pid`` (stat field 19)."""
-    return task_field(pid, 16)
+    return {tid: nice for tid, (nice,) in task_fields(pid, 16).items()}
 
 
 def fifo_of(pid: int) -> dict:
     """{task id: real-time priority} of the threads of process ``pid`` under SCHED_FIFO (stat fields 40, 41)."""
-    policy = task_field(pid, 38)
-    return {tid: prio for tid, prio in task_field(pid, 37).items() if policy[tid] == os.SCHED_FIFO}
+    return {tid: prio for tid, (prio, policy) in task_fields(pid, 37, 38).items() if policy == os.SCHED_FIFO}
+
+
+def children_of(pid: int) -> list:
+    return [int(c) for c in subprocess.run(['pgrep', '-P', str(pid)], capture_output=True, text=True).stdout.split()]
 
 
 def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
+    spawn(node_argv('sim_node', CARTPOLE_YAML, {}))   # states: the controller solves
     node = spawn(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:nice': -5, 'nmpc_node:solver': 'fatrop',
                                                          'nmpc_node:realtime_priority': 7}))
     # (fatrop solves in a child process)
     ros.messages(Float64MultiArray, COMMANDS, 1, timeout=60.0)
     node.wait_for_output(r'nice -5', timeout=30.0)
-    children = [int(c) for c in subprocess.run(['pgrep', '-P', str(node.proc.pid)], capture_output=True,
-                                               text=True).stdout.split()]
+    children = children_of(node.proc.pid)
     assert children, 'the fatrop controller solves in a child process'
     threads = {pid: nice_of(pid) for pid in [node.proc.pid, *children]}
     assert len(threads[node.proc.pid]) > 3 and all(n == -5 for t in threads.values() for n in t.values()), threads
-    if os.geteuid() == 0:   # the state thread alone, and nothing of the solver process, under SCHED_FIFO
-        assert node.has_output(r'state thread: SCHED_FIFO priority 7'), node.output
+    node.wait_for_output(r'state thread: SCHED_FIFO priority 7|realtime_priority 7 refused', timeout=30.0)
+    if node.has_output(r'state thread: SCHED_FIFO priority 7'):   # the state thread alone
         assert list(fifo_of(node.proc.pid).values()) == [7], fifo_of(node.proc.pid)
-        assert not any(fifo_of(c) for c in children)
+    else:
+        assert not fifo_of(node.proc.pid)
+    # a solver process killed is forked again by the state thread: at the node's nice, not under SCHED_FIFO
+    os.kill(children[0], signal.SIGKILL)
+    assert ros.spin_until(lambda: set(children_of(node.proc.pid)) - set(children), 60.0), node.output
+    again = children_of(node.proc.pid)
+    assert all(set(nice_of(c).values()) == {-5} and not fifo_of(c) for c in again), \
+        {c: (nice_of(c), fifo_of(c)) for c in again}
+    ros.messages(Float64MultiArray, COMMANDS, 5, timeout=30.0)   # and it commands on
 
 
 def test_the_simulators_threads_run_at_its_nice(ros, spawn):

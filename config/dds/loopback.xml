@@ -3,9 +3,11 @@
      FASTRTPS_DEFAULT_PROFILES_FILE; `make` and `nmpc-ros` set it (see README "Security").
      Every participant gets UDPv4 on 127.0.0.1 and shared memory, and no builtin transport: no socket
      is bound to 0.0.0.0 or to another interface's address, and discovery is unicast to 127.0.0.1 (no
-     multicast). Its locators are UDP on 127.0.0.1 only (defaultUnicastLocatorList), so user data goes by
-     UDP on loopback: by shared memory it was not faster (README "Security"). ROS_AUTOMATIC_DISCOVERY_RANGE must not be LOCALHOST with this file: the rmw then adds a
-     UDP transport of its own on every interface; SYSTEM_DEFAULT leaves the transports to this file. -->
+     multicast). Its locators are UDP on 127.0.0.1 only (defaultUnicastLocatorList), so the nodes' data
+     goes by UDP on loopback: by shared memory it was not faster (README "Security"). Shared memory stays
+     loaded for peers on Fast DDS's defaults, which announce shared-memory locators.
+     ROS_AUTOMATIC_DISCOVERY_RANGE must not be LOCALHOST with this file: the rmw then adds a UDP transport
+     of its own on every interface; SYSTEM_DEFAULT leaves the transports to this file. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>

@@ -53,7 +53,11 @@ class DedicatedSubscription:
 
     def _serve(self):
         if self.setup is not None:
-            self.setup()
+            try:
+                self.setup()
+            except Exception:
+                self.node.get_logger().error(f'{self.thread.name}: its setup failed; it serves without it:\n'
+                                             f'{traceback.format_exc()}')
         wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.node.context.handle)
         while not self.stopping.is_set():
             with self.sub.handle, self.wake.handle:

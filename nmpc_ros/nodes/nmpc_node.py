@@ -4,11 +4,12 @@ Subscribes joint_states (any joint order; odom for a diff-drive base, see robot_
 loop (nmpc_ros.control.supervisor) and publishes effort_controller/commands (cmd_vel for a diff-drive
 base), ~/predicted_trajectory and /diagnostics. Every name but /diagnostics (global, its status names
 carry the namespace) is relative or private: ``-r __ns:=/robot1`` puts the controller under /robot1.
-A control step runs on the first state stamped at most half a period before the step's due time, on a
-grid of periods (1/``rate``) in the states' time; a step that ran more than half a period late moves the
-grid to its state (control/pacing.py). So commands follow fresh states at the rate also when the states'
-spacing jitters around the period (a simulator in 2 ms ticks publishing at 200 Hz stamps its states 4 and
-6 ms apart), and a late step does not make later ones catch up. States are taken and stepped on a thread
+A control step runs on the first state stamped at most half a period (or half the states' spacing, if
+shorter) before the step's due time, on a grid of periods (1/``rate``) in the states' time; a step that ran
+later than that moves the grid to its state (control/pacing.py). So commands follow fresh states at the
+rate also when the states' spacing jitters around the period (a simulator in 2 ms ticks publishing at 200 Hz
+stamps its states 4 and 6 ms apart), and a late step does not make later ones catch up. States are taken
+and stepped on a thread
 of their own (nodes/dedicated.py), not by the executor, under the loop's lock (taken once it is held: never a
 state that aged while an executor callback held it); on a state the command is published first, then the
 predicted horizon, then the next step is prepared (ControlLoop.after_command, prepare). A timer at ``rate`` (at
@@ -154,7 +155,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.stuck_reported = None    # the start time of the stuck step whose stack was logged
         self.configured_at, self.stepped = time.monotonic(), False
         self.last_step_stamp, self.last_step_clock = -float('inf'), -float('inf')
-        self.next_due = -float('inf')  # [s] in the states' time: the next step's due time (control/pacing.py)
+        self.grid = pacing.StepGrid(self.loop.period)  # the steps' due times, in the states' time
         self.last_level, self.last_message = None, ''
         self.plan_requested_at, self.plan_future = None, None
         self.commanding_steps, self.stall_after = 0, int(os.environ.get(STALL_ENV, '0'))
@@ -237,13 +238,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.loop.restart()
             self.pending_plan, self.plan_requested_at = None, None
             self.timeline += 1   # (a plan being built for the old time line is dropped)
-            self.last_step_stamp = self.last_step_clock = self.next_due = -float('inf')
+            self.last_step_stamp = self.last_step_clock = -float('inf')
+            self.grid.restart()
         # received: with sim time not before the state's own stamp (the state and the /clock message of its tick
         # come on two threads, in either order)
         now = self.now()
         self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
         self.state_stamps.append(stamp)
-        if pacing.is_due(self.state[0], self.next_due, self.loop.period):
+        if self.grid.arrived(stamp):
             self.control_step(arrived)
 
     def on_plan(self, msg: JointTrajectory):
@@ -444,7 +446,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.last_step_wall, self.last_step_clock, self.step_started = time.monotonic(), now, None
         self.stepped = True
         if x is not None and stamp > self.last_step_stamp:  # (a timer step on the same state moves nothing)
-            self.next_due = pacing.next_due(self.next_due, stamp, self.loop.period)
+            if self.grid.is_due(stamp):   # (nor does one on a newer state not yet due)
+                self.grid.stepped(stamp)
             self.last_step_stamp = stamp
         if cmd.level != 'OK' and cmd.level != self.last_level:
             self._publish_diag(cmd.level, cmd.message, {})
