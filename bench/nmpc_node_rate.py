@@ -369,11 +369,12 @@ def main():
     args = ap.parse_args()
     if any('=' not in a for a in args.param):
         ap.error(f'--param takes NAME=VALUE, not {next(a for a in args.param if "=" not in a)!r}')
-    taken = {a.split('=', 1)[0] for a in args.param} & {'rate', 'solver', 'use_sim_time', 'min_subscribers'}
+    extra = dict(a.split('=', 1) for a in args.param)
+    taken = extra.keys() & {'rate', 'solver', 'use_sim_time', 'min_subscribers'}
     if taken:
         ap.error(f'--param {", ".join(sorted(taken))}: set by this benchmark (--rate, --solver, --sim-time)')
     nmpc_params = {'rate': args.rate, **({'solver': args.solver} if args.solver else {}),
-                   **({'use_sim_time': 'true'} if args.sim_time else {}), **dict(a.split('=', 1) for a in args.param)}
+                   **({'use_sim_time': 'true'} if args.sim_time else {}), **extra}
     sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}
     started = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, DDS profile '

@@ -13,7 +13,7 @@ import collections
 import math
 
 TOLERANCE_S = 1e-6  # [s] a state this close to a window's edge is inside it
-SPACING_SAMPLES = 50  # the states' spacing is the mean over this many of the latest stamps
+SPACING_SAMPLES = 50  # the latest stamps kept: the states' spacing is their mean (nmpc_node: also their rate)
 
 
 class StepGrid:

@@ -27,7 +27,6 @@ asked the planner for itself (at start-up, and again on ~/replan), a plan handed
 setpoint on ~/setpoint (setpoint mode), and the live parameters (setpoint, Q, R, Qf, fuel). Plans other
 clients ask the planner for are answers to them, never commands to this controller.
 """
-import collections
 import concurrent.futures
 import gc
 import os
@@ -65,7 +64,6 @@ STALL_ENV = 'NMPC_ROS_TEST_STALL_AFTER_STEPS'   # test only: this commanding ste
 STUCK_STEP_S = 1.0   # a control step running longer than this [s] is stuck: the watchdog commands the safe value
 TIMER_MIN_PERIOD_S = 0.02  # [s] the timer (steps without a state, plan requests) runs at the rate, at most 50 Hz
 STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state thread to end
-STATE_RATE_SAMPLES = 50    # the states' rate (reported when the loop's rate is above it) from this many stamps
 MIN_RATE_INTERVALS = 10    # ... once this many intervals between them are known
 REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
 GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
@@ -120,7 +118,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def on_activate(self, state) -> TransitionCallbackReturn:
         self.active = True
-        self.state_stamps.clear()  # (those of a busy configure are sparse: see _report_rate)
+        with self.lock:   # (the state thread reads them for the step window)
+            self.grid.stamps.clear()  # (those of a busy configure are sparse: see _report_rate)
         self.get_logger().info('active: commanding')
         return TransitionCallbackReturn.SUCCESS
 
@@ -148,7 +147,6 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             raise
         self.loop = loop
         self.state = None            # (stamp [s], x (nx,), receive time on the node clock [s])
-        self.state_stamps = collections.deque(maxlen=STATE_RATE_SAMPLES)  # [s] of the latest states
         self.state_problem = None     # why the latest state message was rejected (a fault: ERROR)
         self.plan_problem = None
         self.last_step_wall, self.step_started, self.step_thread = time.monotonic(), None, None
@@ -244,8 +242,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         # come on two threads, in either order)
         now = self.now()
         self.state = (stamp, x, max(now, stamp) if self.sim_time else now)
-        self.state_stamps.append(stamp)
-        if self.grid.arrived(stamp):
+        if self.grid.arrived(stamp):   # (it keeps the latest stamps: the window, the states' rate)
             self.control_step(arrived)
 
     def on_plan(self, msg: JointTrajectory):
@@ -521,7 +518,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if not self.lock.acquire(timeout=REPORT_WAIT_S):
             return  # a step that does not return (the watchdog reports it)
         try:
-            values, stamps = self.loop.report(), list(self.state_stamps)  # (the state thread appends under the lock)
+            values, stamps = self.loop.report(), list(self.grid.stamps)  # (the state thread appends under the lock)
         finally:
             self.lock.release()
         self._publish_diag(self.last_level, self.last_message, values)
