@@ -5,10 +5,11 @@ shooting, or a transcription that states its stage ``structure``: stage-wise Her
 sqpmethod (SQP with the qrqp QP solver; one iteration per solve gives a real-time-iteration scheme).
 Options come from configuration and are merged over quiet defaults.
 
-With the option ``jit: true`` CasADi compiles the NLP's functions to machine code (several times faster
-to evaluate, but tens of seconds to compile). Such solvers are cached: saved with the compiled code
-embedded, keyed by the NLP, the options and the CasADi version, under $NMPC_ROS_CACHE (default
-~/.cache/nmpc_ros), and loaded in a fraction of a second next time. Each entry has its SHA-256 beside it
+With the option ``jit: true`` the NLP's functions are compiled to machine code (several times faster to
+evaluate, but tens of seconds to compile). Such solvers are cached: CasADi generates the C code of the
+functions the solver calls, compiled into a shared library keyed by the NLP, the options and the CasADi
+version, under $NMPC_ROS_CACHE (default ~/.cache/nmpc_ros); next time the solver is made from that library
+in milliseconds. Each entry has its SHA-256 beside it
 (``.sha256``, written when it is saved): an entry that does not match (truncated, corrupted, or saved
 without one) is rebuilt, never loaded. A cache folder that cannot be written is replaced, with a warning,
 by a private folder of this user's under the temporary directory.
@@ -54,6 +55,25 @@ def merge(base: dict, over: dict) -> dict:
 def build(transcription, solver: str = 'ipopt', options: dict = None, callback=None) -> ca.Function:
     """A CasADi nlpsol for ``transcription.nlp`` with ``options`` over the backend's defaults; ``callback``:
     its iteration_callback (progress.Progress; not with jit)."""
+    name, opts = _nlpsol_options(transcription, solver, options)
+    if opts.get('jit'):
+        if callback is not None:
+            raise ValueError('an iteration callback cannot be compiled into a jit solver')
+        return compiled(name, solver, transcription.nlp, opts)
+    if callback is not None:
+        opts['iteration_callback'] = callback
+    return ca.nlpsol(name, solver, transcription.nlp, opts)
+
+
+def available(transcription, solver: str = 'ipopt', options: dict = None) -> bool:
+    """Whether ``build`` would be quick: False only for a jit solver whose library is not in the cache
+    (build would compile it: seconds to a minute)."""
+    name, opts = _nlpsol_options(transcription, solver, options)
+    return not opts.get('jit') or intact(_entry(name, _signature(transcription.nlp), opts))
+
+
+def _nlpsol_options(transcription, solver, options):
+    """(the nlpsol's name, its options: ``options`` over the backend's defaults, with fatrop's structure)."""
     if solver not in DEFAULTS:
         raise ValueError(f'unknown solver {solver!r}; known: {", ".join(SOLVERS)}')
     structure = transcription.structure
@@ -66,14 +86,7 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
         opts['equality'] = transcription.equality
         if structure is not None:
             opts.update(structure_detection='manual', **structure)
-    name = f'{transcription.name}_{solver}'
-    if opts.get('jit'):
-        if callback is not None:
-            raise ValueError('an iteration callback cannot be compiled into a jit solver')
-        return compiled(name, solver, transcription.nlp, opts)
-    if callback is not None:
-        opts['iteration_callback'] = callback
-    return ca.nlpsol(name, solver, transcription.nlp, opts)
+    return f'{transcription.name}_{solver}', opts
 
 
 def cache_dir() -> Path:
@@ -111,38 +124,66 @@ def digest(path: Path) -> str:
 
 
 def intact(path: Path) -> bool:
-    """True if the cache entry ``path`` matches the checksum saved beside it."""
+    """True if the cache entry ``path`` exists and matches the checksum saved beside it."""
     try:
         return path.with_suffix('.sha256').read_text().strip() == digest(path)
     except FileNotFoundError:
         return False
 
 
+JIT_OPTIONS = ('jit', 'compiler', 'jit_options')  # how the code is compiled (rti_split: its own functions)
+
+
+def _split(opts: dict):
+    """(the compiler options: jit_options, the other options without jit, compiler, jit_options); refuses a
+    compiler plugin other than 'shell' (the cache keeps the shared library it writes)."""
+    if opts.get('compiler', 'shell') != 'shell':
+        raise ValueError(f"compiler: {opts['compiler']!r}: compiled solvers are cached as shared libraries, "
+                         "which needs compiler: shell")
+    return opts.get('jit_options', {}), {k: v for k, v in opts.items() if k not in JIT_OPTIONS}
+
+
 def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
-    """The jit-compiled nlpsol for ``nlp`` and ``opts``: from the cache, or compiled now and cached (see cached)."""
-    signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
-    return cached(name, signature, opts, f'{name} with {solver}', lambda o: ca.nlpsol(name, solver, nlp, o))
+    """The nlpsol for ``nlp`` and ``opts`` whose NLP functions (and their derivatives) are compiled: its
+    shared library from the cache, or generated, compiled and cached now (see cached); the library
+    holds the code only, the solver's own options are given when it is loaded."""
+    jit_options, plain = _split(opts)
+    return cached(name, _signature(nlp), opts, f'{name} with {solver}', jit_options,
+                  lambda source: ca.nlpsol(name, solver, nlp, plain).generate_dependencies(source),
+                  lambda library: ca.nlpsol(name, solver, library, plain))
 
 
 def compiled_function(name: str, inputs: list, outputs: list, opts: dict) -> ca.Function:
-    """The SX Function ``name`` of ``inputs`` -> ``outputs`` jit-compiled with ``opts`` (jit, compiler,
-    jit_options: CasADi Function options), cached like an nlpsol (see cached)."""
-    signature = ca.Function(name, inputs, outputs).serialize()
-    return cached(name, signature, opts, name, lambda o: ca.Function(name, inputs, outputs, o))
+    """The Function ``name`` of ``inputs`` -> ``outputs`` compiled as ``opts`` (jit, compiler, jit_options)
+    say, cached like an nlpsol (see cached)."""
+    jit_options, _ = _split(opts)
+    function = ca.Function(name, inputs, outputs)
+    return cached(name, function.serialize(), opts, name, jit_options, function.generate,
+                  lambda library: ca.external(name, library))
 
 
-def cached(name: str, signature: str, opts: dict, what: str, build) -> ca.Function:
-    """``build(options)`` (a CasADi Function compiled with ``opts`` and what caching adds) from the cache entry
-    keyed by ``signature`` (the serialized problem), ``opts`` and the CasADi version, or built now and cached.
+def _signature(nlp: dict) -> str:
+    """What identifies an NLP: its functions f, g of (x, p), serialized (about 10 ms for HS, N = 50)."""
+    return ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
+
+
+def _entry(name: str, signature: str, opts: dict) -> Path:
+    """The cache entry (a shared library) for ``signature`` compiled with ``opts`` by this CasADi."""
+    key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
+    return writable_cache_dir() / f'{name}_{key[:20]}.so'
+
+
+def cached(name: str, signature: str, opts: dict, what: str, jit_options: dict, generate, load) -> ca.Function:
+    """``load(library)`` of the shared library cached for the key ``signature`` (the serialized problem),
+    ``opts`` and the CasADi version; on a miss ``generate(source)`` writes its C source, which is compiled
+    with ``jit_options`` (CasADi's shell compiler: compiler, flags, ...) and cached first.
 
     A compile is announced on stderr with its progress, holds a lock on the entry (a second process
-    building the same entry waits, then loads it) and is atomic: the generated source goes to a private
-    build folder removed afterwards, objects to the entry's library folder (emptied first: a killed
-    compile leaves nothing that is used), and the entry appears by a rename only when complete. Loading
-    unpacks the compiled library into that folder.
+    building the same entry waits, then loads it) and is atomic: the source and objects go to a private
+    build folder removed afterwards, and the library appears by a rename only when complete. Loading it
+    takes milliseconds (dlopen): no expression graph is read back.
     """
-    key = hashlib.sha256((signature + json.dumps(opts, sort_keys=True) + ca.__version__).encode()).hexdigest()
-    path = writable_cache_dir() / f'{name}_{key[:20]}.casadi'
+    path = _entry(name, signature, opts)
     with open(path.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
         if path.is_file() and not intact(path):
@@ -150,25 +191,21 @@ def cached(name: str, signature: str, opts: dict, what: str, build) -> ca.Functi
                   'rebuilding it', file=sys.stderr, flush=True)
             path.unlink()
         if not path.is_file():
-            _compile(what, build, with_object_cache(opts), path)
-        return ca.Function.load(str(path))
+            _compile(what, generate, with_object_cache(jit_options), path)
+        return load(str(path))
 
 
-def with_object_cache(opts: dict) -> dict:
-    """``opts`` compiling through ccache when it is installed, with a source that does not change from
-    build to build (``jit_temp_suffix`` off): a solver that differs only in options the generated code
-    does not contain (an iteration limit, a tolerance) then links the cached object in seconds instead
-    of compiling for tens of seconds. (The cache key is taken before: it does not depend on ccache.)"""
+def with_object_cache(jit_options: dict) -> dict:
+    """``jit_options`` compiling through ccache when it is installed: a solver that differs only in options
+    its generated code does not contain (an iteration limit, a tolerance) then links the cached object in
+    seconds instead of compiling for tens of seconds. (The cache key is taken before: it does not depend on
+    ccache.)"""
     if not shutil.which('ccache'):
-        return opts
-    compiler = opts.get('jit_options', {}).get('compiler', 'gcc')
-    return merge(opts, {'jit_temp_suffix': False, 'jit_options': {'compiler': f'ccache {compiler}'}})
+        return jit_options
+    return merge(jit_options, {'compiler': f'ccache {jit_options.get("compiler", "gcc")}'})
 
 
-def _compile(what: str, make, opts: dict, path: Path):
-    lib = path.with_suffix('.lib')
-    shutil.rmtree(lib, ignore_errors=True)
-    lib.mkdir()
+def _compile(what: str, generate, jit_options: dict, path: Path):
     build = Path(tempfile.mkdtemp(prefix=f'{path.stem}.build-', dir=path.parent))
     started, done = time.monotonic(), threading.Event()
 
@@ -182,16 +219,12 @@ def _compile(what: str, make, opts: dict, path: Path):
     cwd = os.getcwd()
     os.chdir(build)  # CasADi writes the generated C source to the working directory
     try:
-        # jit_cleanup off: the build folder goes as a whole below; on, a loaded sqpmethod warns when it is
-        # destroyed that it failed to remove the source (which is not beside the loaded library)
-        function = make(merge(opts, {'jit_serialize': 'embed', 'jit_name': 'nlp', 'jit_cleanup': False,
-                                      'jit_options': {'directory': f'{lib}{os.sep}'}}))
-        partial = build / path.name
-        function.save(str(partial))
-        partial_sum = partial.with_suffix('.sha256')
-        partial_sum.write_text(digest(partial) + '\n')
-        os.replace(partial_sum, path.with_suffix('.sha256'))
-        os.replace(partial, path)  # atomic: a concurrent reader sees the whole file or none
+        generate('nlp.c')  # one name for every entry: ccache sees the same compile for the same source
+        library = Path(ca.Importer('nlp.c', 'shell', merge(jit_options, {
+            'directory': f'{build}{os.sep}', 'name': 'nlp', 'temp_suffix': False, 'cleanup': False})).library())
+        library.with_suffix('.sha256').write_text(digest(library) + '\n')
+        os.replace(library.with_suffix('.sha256'), path.with_suffix('.sha256'))
+        os.replace(library, path)  # atomic: a concurrent reader sees the whole file or none
     finally:
         done.set()
         os.chdir(cwd)

@@ -64,11 +64,11 @@ def test_jit_solvers_are_compiled_once_then_loaded_from_the_cache(tmp_path, monk
         return s.solve(case['x0'], T=case['T'], goal_lb=case['goal'], goal_ub=case['goal'])
 
     first = solve()
-    entries = sorted(p.name for p in tmp_path.glob('*.casadi'))
+    entries = sorted(p.name for p in tmp_path.glob('*.so'))
     assert len(entries) == 1 and first.success
     stamp = os.stat(tmp_path / entries[0]).st_mtime_ns
     second = solve()  # same NLP and options: loaded, not compiled again
-    assert os.stat(tmp_path / entries[0]).st_mtime_ns == stamp and sorted(p.name for p in tmp_path.glob('*.casadi')) == entries
+    assert os.stat(tmp_path / entries[0]).st_mtime_ns == stamp and sorted(p.name for p in tmp_path.glob('*.so')) == entries
     assert second.success and np.allclose(second.x, first.x) and second.cost == pytest.approx(first.cost)
     assert not list(tmp_path.glob('*.c'))  # no generated sources left in the working directory
     assert solvers.cache_dir() == tmp_path
@@ -100,7 +100,7 @@ def test_two_processes_building_one_new_entry_get_one_complete_entry(tmp_path):
     costs = [float(o[0].split()[-1]) for o in outs]
     assert costs[0] == pytest.approx(costs[1], rel=1e-12)
     cache = tmp_path / 'cache'
-    assert len(list(cache.glob('*.casadi'))) == 1
+    assert len(list(cache.glob('*.so'))) == 1
     assert not list(cache.glob('*.build-*')) and not list(cache.glob('*.partial'))
     said = outs[0][1] + outs[1][1]
     assert said.count('[nmpc_ros] compiling') == 1 and 'compiled' in said  # announced, by the one that built
@@ -138,7 +138,7 @@ def test_a_damaged_cache_entry_is_rebuilt_not_loaded(tmp_path, monkeypatch, capf
     monkeypatch.chdir(tmp_path)
     solve = block_move_jit()
     first = solve()
-    entry, = tmp_path.glob('*.casadi')
+    entry, = tmp_path.glob('*.so')
     assert solvers.intact(entry)
     data = entry.read_bytes()
     if damage == 'truncate':
@@ -168,4 +168,4 @@ def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monke
     said = capfd.readouterr().err
     fallback = tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
     assert f'the JIT cache {blocker / "cache"} is not writable' in said and str(fallback) in said, said
-    assert len(list(fallback.glob('*.casadi'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700
+    assert len(list(fallback.glob('*.so'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700

@@ -26,7 +26,7 @@ import numpy as np
 from .. import problems, transcription
 from ..codegen import library
 from ..solver_process import SolveAbandoned, SolverProcess
-from ..solvers import OCPSolver, merge
+from ..solvers import JIT_OPTIONS, OCPSolver, merge
 from ..trajectory import Trajectory
 from .rti import RealTimeIteration
 
@@ -34,7 +34,6 @@ from .rti import RealTimeIteration
 RTI_OPTIONS = {'max_iter': 1, 'tol_pr': 1e-6, 'tol_du': 1e-6, 'qpsol': 'qrqp',
                'qpsol_options': {'max_iter': 50, 'print_iter': False, 'print_header': False,
                                  'error_on_fail': False}}
-JIT_OPTIONS = ('jit', 'compiler', 'jit_options')  # rti_split: how its own functions are compiled
 TIME_MATCH_S = 1e-6  # a step this close to the time a warm start was prepared for [s] uses it
 
 
