@@ -83,6 +83,8 @@ class Transcription:
         self.ocp, self.N = ocp, N
         m = ocp.model
         self._vars, self._g = [], []
+        self._var_ids = set()  # id() of each variable's symbol
+        self.rows = 0  # constraint rows so far
         self.p_x0 = ca.SX.sym('x0', m.nx)
         self.p_T = ca.SX.sym('T')
         self.p_r = [ca.SX.sym(f'r{k}', ocp.nr) for k in range(N + 1)]
@@ -94,7 +96,7 @@ class Transcription:
         self.stage(X[N], U[N], 1.0)
         if ocp.terminal_cost is not None:
             self.J += ocp.terminal_cost(X[N], self.p_r[N])
-        start = sum(c.lb.size for c in self._g)
+        start = self.rows
         if ocp.terminal_constraint:
             self._add_g(X[N], -np.inf, np.inf, 1.0)
         self.terminal_rows = slice(start, start + (m.nx if ocp.terminal_constraint else 0))
@@ -118,6 +120,7 @@ class Transcription:
     def _new(self, kind, s, n, lb, ub) -> ca.SX:
         sym = ca.SX.sym(f'{kind}{len(self._vars)}', n)
         self._vars.append(Var(kind, s, sym, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float)))
+        self._var_ids.add(id(sym))
         return sym
 
     def state(self, s) -> ca.SX:
@@ -133,6 +136,7 @@ class Transcription:
     def _add_g(self, expr, lb, ub, s):
         n = expr.numel()
         self._g.append(Con(expr, np.full(n, lb, dtype=float), np.full(n, ub, dtype=float), s))
+        self.rows += n
 
     def equal(self, expr, s):
         """Constraint expr = 0, belonging to time s·T."""
@@ -147,17 +151,22 @@ class Transcription:
     def stage(self, x, u, s):
         """Constraints at a knot: path constraints, and the state bounds when x is an expression of the
         decision variables (single shooting). Call knot by knot, before the defects leading on."""
-        if x is not self.p_x0 and not any(v.sym is x for v in self._vars):
+        if x is not self.p_x0 and id(x) not in self._var_ids:
             self.state_bounds(x, s)
         for c in self.ocp.path:
             self._add_g(ca.vertcat(c.fn(x, u)), c.lb, c.ub, s)
 
+    def state_bound_rows(self) -> np.ndarray:
+        """The state components with a hard bound (none when the bounds are soft)."""
+        if self.ocp.state_bound_penalty > 0:
+            return np.zeros(0, int)
+        return np.flatnonzero(np.isfinite(self.ocp.x_lb) | np.isfinite(self.ocp.x_ub))
+
     def state_bounds(self, x, s):
         """The (hard) state bounds on an expression x of the decision variables, as constraint rows."""
-        lo, hi = self.ocp.x_lb, self.ocp.x_ub
-        rows = np.flatnonzero(np.isfinite(lo) | np.isfinite(hi))
-        if self.ocp.state_bound_penalty == 0 and rows.size:
-            self._add_g(x[rows.tolist()], lo[rows], hi[rows], s)
+        rows = self.state_bound_rows()
+        if rows.size:
+            self._add_g(x[rows.tolist()], self.ocp.x_lb[rows], self.ocp.x_ub[rows], s)
 
     def f(self, x, u):
         return self.ocp.model.f(x, u)

@@ -41,64 +41,68 @@ class HermiteSimpson(Transcription):
 
     def _transcribe(self, h):
         N, m = self.N, self.ocp.model
-        interval = self._interval()
+        interval, bounded = self._interval(), self.state_bound_rows()
         x, u = self.state(0.0), self.control(0.0)
-        X, U, Xm, Um = [x], [u], [], []
-        f1 = self.f(x, u)  # f_0
+        X, U, Xm, Um, costs = [x], [u], [], [], []
+        f1 = None if self.stagewise else self.f(x, u)  # the separated form's f_k: interval k-1's f_{k+1}
         for k in range(N):
             sm, s1 = (k + 0.5) / N, (k + 1) / N
             if self.stagewise:
                 um = self.control(sm)
                 z_x, z_u = self._new('x', s1, m.nx, -np.inf, np.inf), self._new('u', s1, m.nu, -np.inf, np.inf)
+                x1, u1 = self.state(s1), self.control(s1)
+                link, xm, xm_bounds, defect, cost = interval(x, u, um, z_x, z_u, x1, u1, h, self.p_r[k],
+                                                             *self._weights)
+                self.equal(link, s1)  # fatrop: the dynamics rows come first
             else:
                 xm, um = self.state(sm), self.control(sm)
-            x1, u1 = self.state(s1), self.control(s1)
-            if self.stagewise:
-                self.equal(ca.vertcat(x1 - z_x, u1 - z_u), s1)  # fatrop: the dynamics rows come first
-            else:
-                z_x, z_u = x1, u1
-            rows = self._rows()
+                x1, u1 = self.state(s1), self.control(s1)
+                f1, midpoint, defect, cost = interval(x, u, f1, um, x1, u1, h, self.p_r[k], *self._weights, xm)
+            rows = self.rows
             if k == 0:
                 self.initial_state(x)
             self.stage(x, u, k / N)
-            f0 = self.f(x, u) if self.stagewise and k else f1  # separated: f_k is interval k-1's f_{k+1}
-            f1, interpolant, defect, cost = interval(x, u, f0, um, z_x, z_u, h, self.p_r[k], *self._weights,
-                                                     *([] if self.stagewise else [xm]))
-            if self.stagewise:
-                xm = interpolant
-                self.state_bounds(xm, sm)
-            else:
-                self.equal(xm - interpolant, sm)
+            if not self.stagewise:
+                self.equal(midpoint, sm)
+            elif bounded.size:
+                self._add_g(xm_bounds, self.ocp.x_lb[bounded], self.ocp.x_ub[bounded], sm)
             self.equal(defect, s1)
-            self.J += cost
-            self._ng.append(self._rows() - rows)
+            costs.append(cost)
+            self._ng.append(self.rows - rows)
             Xm.append(xm)
             Um.append(um)
             x, u = x1, u1
             X.append(x)
             U.append(u)
+        self.J += ca.sum1(ca.vertcat(*costs))
         return X, U, {'Xm': ca.horzcat(*Xm), 'Um': ca.horzcat(*Um)}
 
     def _interval(self) -> ca.Function:
-        """One interval as an SX Function, built once and inlined at each interval:
-        (x_k, u_k, f_k, u_m, x_{k+1}, u_{k+1}, h, r_k[, weights][, x_m]) -> (f_{k+1}, the interpolant at the
-        midpoint, the Simpson defect (nx,), the interval's cost). x_m is an input in the separated form only;
-        the stage-wise form evaluates f_m at the interpolant."""
+        """One interval as an SX Function, built once and inlined at each interval (one call per interval:
+        each CasADi operation written in Python costs some 20 µs, each call about the same).
+        Separated form: (x_k, u_k, f_k, u_m, x_{k+1}, u_{k+1}, h, r_k[, weights], x_m) -> (f_{k+1},
+        x_m - the interpolant at the midpoint, the Simpson defect (nx,), the interval's cost).
+        Stage-wise form: (x_k, u_k, u_m, z_x, z_u, x_{k+1}, u_{k+1}, h, r_k[, weights]) -> ((x_{k+1}, u_{k+1})
+        - z, the interpolant x_m, its bounded components (state_bound_rows), the defect, the cost), with
+        f_m evaluated at the interpolant and the defect written with z."""
         nx, nu = self.ocp.model.nx, self.ocp.model.nu
         x, u, f0, um, x1, u1, xm = (ca.SX.sym(n, size) for n, size in
                                     (('x', nx), ('u', nu), ('f0', nx), ('um', nu), ('x1', nx), ('u1', nu), ('xm', nx)))
-        h, r = ca.SX.sym('h'), ca.SX.sym('r', self.ocp.nr)
-        f1 = self.f(x1, u1)
-        interpolant = (x + x1) / 2 + h / 8 * (f0 - f1)
+        z_x, z_u, h, r = ca.SX.sym('z_x', nx), ca.SX.sym('z_u', nu), ca.SX.sym('h'), ca.SX.sym('r', self.ocp.nr)
+        end_x, end_u = (z_x, z_u) if self.stagewise else (x1, u1)
+        if self.stagewise:
+            f0 = self.f(x, u)
+        f1 = self.f(end_x, end_u)
+        interpolant = (x + end_x) / 2 + h / 8 * (f0 - f1)
         mid = interpolant if self.stagewise else xm
         fm = self.f(mid, um)
-        L = [self._integrand(*xu, r, *self._weights) for xu in ((x, u), (mid, um), (x1, u1))]
-        outputs = [f1, interpolant, x1 - x - h / 6 * (f0 + 4 * fm + f1), h / 6 * (L[0] + 4 * L[1] + L[2])]
-        return ca.Function('hermite_simpson_interval', [x, u, f0, um, x1, u1, h, r, *self._weights,
-                                                        *([] if self.stagewise else [xm])], outputs)
-
-    def _rows(self) -> int:
-        return sum(c.lb.size for c in self._g)
+        L = [self._integrand(*xu, r, *self._weights) for xu in ((x, u), (mid, um), (end_x, end_u))]
+        defect, cost = end_x - x - h / 6 * (f0 + 4 * fm + f1), h / 6 * (L[0] + 4 * L[1] + L[2])
+        inputs = [x, u, um, z_x, z_u, x1, u1, h, r, *self._weights] if self.stagewise else \
+            [x, u, f0, um, x1, u1, h, r, *self._weights, xm]
+        outputs = [ca.vertcat(x1 - z_x, u1 - z_u), interpolant, interpolant[self.state_bound_rows().tolist()],
+                   defect, cost] if self.stagewise else [f1, xm - interpolant, defect, cost]
+        return ca.Function('hermite_simpson_interval', inputs, outputs)
 
     def interpolate(self, traj, t):
         k, tau = traj.interval(t)
