@@ -9,7 +9,10 @@ solver at start-up) and the server has had SETTLE_S to discover this client, is 
 is measured in the same run: a server that does no work and answers with a response of the same size,
 spun as planner_node is (bench/peers/plan_echo.py), called the same way.
 
-    python bench/planner_service.py [--requests R] [--solvers ipopt fatrop]
+    python bench/planner_service.py [--requests R] [--solvers ipopt fatrop fatrop+jit]
+
+fatrop+jit: fatrop with the NLP's functions compiled (bench/trajopt.py's options), compiled into the cache
+by this process first if missing, so that the node loads it at start-up.
 """
 import argparse
 import os
@@ -27,10 +30,14 @@ import rclpy  # noqa: E402
 from nmpc_interfaces.srv import PlanTrajectory  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
+from bench.trajopt import JIT  # noqa: E402
+from nmpc_ros import planner  # noqa: E402
 from nmpc_ros.cli.processes import node_argv  # noqa: E402
 from nmpc_ros.config import robot_file  # noqa: E402
 
 SERVICE = '/planner_node/plan_trajectory'
+VARIANTS = {'ipopt': {'solver': 'ipopt'}, 'fatrop': {'solver': 'fatrop'}, 'sqpmethod': {'solver': 'sqpmethod'},
+            'fatrop+jit': {'solver': 'fatrop', **{f'solver_options.{k}': v for k, v in JIT.items()}}}
 TARGET_S = 2e-3  # round trip above the solve time (issue 13, target 4)
 ECHO = ROOT / 'bench' / 'peers' / 'plan_echo.py'
 SETTLE_S = 0.5  # [s] from ready to the first request: an answer to a client that the server has not
@@ -65,12 +72,16 @@ def timed(proc, requests: int, executor, node, ready_line: str) -> tuple:
         rate.stop_nodes([proc])
 
 
-def measure(solver: str, requests: int, executor, node) -> dict:
-    """Start planner_node with ``solver`` and time its requests."""
-    proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], {'solver': solver}))
+def measure(variant: str, requests: int, executor, node) -> dict:
+    """Start planner_node with the parameters of VARIANTS[variant] and time its requests."""
+    params = VARIANTS[variant]
+    if variant.endswith('+jit'):   # compiled (once) and cached here: the node loads it when it starts
+        pl = planner.Planner(planner.configured('cartpole', **params))
+        pl.solver_for(pl.p['method'], pl.p['knots'], pl.p['free_final_time'])
+    proc = rate.QuietNode('planner_node', node_argv('planner_node', [robot_file('cartpole')], params))
     (first, first_s), runs = timed(proc, requests, executor, node, 'ready: ')
     if not first.success or not all(r.success for r, _ in runs):
-        raise SystemExit(f'bench: a {solver} plan failed: {first.message}')
+        raise SystemExit(f'bench: a {variant} plan failed: {first.message}')
     trip = np.array([s for _, s in runs])
     solve = np.array([r.solve_time for r, _ in runs])
     return {'first': (first_s, first.solve_time), 'trip': trip, 'solve': solve, 'over': trip - solve,
@@ -82,7 +93,7 @@ def measure(solver: str, requests: int, executor, node) -> dict:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--requests', type=int, default=20, help='timed requests per solver (after the first)')
-    ap.add_argument('--solvers', nargs='+', default=['ipopt', 'fatrop'], choices=['ipopt', 'fatrop', 'sqpmethod'])
+    ap.add_argument('--solvers', nargs='+', default=['ipopt', 'fatrop', 'fatrop+jit'], choices=list(VARIANTS))
     args = ap.parse_args()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; load '
           f'average {os.getloadavg()[0]:.2f})')
@@ -99,12 +110,12 @@ def main():
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
-    print(f'\n{"solver":8} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
+    print(f'\n{"solver":10} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
           f'{"p95":>6} {"over p50":>9} {"p95":>6}  [ms]  cost, iterations')
     floor = np.median(floors)
     for s, r in results.items():
         p = {k: (1e3 * np.median(r[k]), 1e3 * np.percentile(r[k], 95)) for k in ('trip', 'solve', 'over')}
-        print(f'{s:8} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
+        print(f'{s:10} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
               f'{p["solve"][0]:10.2f} {p["solve"][1]:6.2f} {p["over"][0]:9.2f} {p["over"][1]:6.2f}        '
               f'{r["cost"]:.6f}, {r["iterations"]}')
         met = np.median(r['over']) <= TARGET_S

@@ -7,7 +7,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import config, ddp, flatness, problems, transcription
+from . import config, ddp, flatness, problems, solvers, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
 from .ddp import planning as ddp_planning
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
@@ -103,44 +103,52 @@ class Planner:
             raise error(f'{name}: must be finite{" or NaN (free)" if nan_ok else ""}, got {v.tolist()}')
         return v
 
-    def solver_for(self, method: str, knots: int, free_time: bool) -> OCPSolver:
+    def solver_for(self, method: str, knots: int, free_time: bool, compile: bool = True) -> Optional[OCPSolver]:
         """The cached solver for this problem structure (built on first use, ~0.1 s). fatrop gets
         Hermite-Simpson in its stage-wise form and solves in a child process, abandoned after
-        ``solve_timeout`` s (fatrop can loop for ever: see solver_process)."""
+        ``solve_timeout`` s (fatrop can loop for ever: see solver_process). compile False: None instead of
+        compiling a JIT solver that is not in the cache (seconds to a minute)."""
         key = (method, knots, free_time)
         if key not in self._solvers:
             p = self.p
             ocp = problems.build_ocp(self.model, p, terminal_constraint=True, free_time=free_time,
                                      T_bounds=p['time_bounds'] if free_time else (0.0, np.inf))
             if method in ddp.METHODS:
+                if not compile:
+                    return None
                 self._solvers[key] = ddp_planning.solver(ocp, p, method, knots)
                 return self._solvers[key]
             fatrop = p['solver'] == 'fatrop'
             tr = transcription.create(method, ocp, knots, integrator=p['integrator'], steps=p['integrator_steps'],
                                       degree=p['radau_degree'], stagewise=fatrop)
-            solver = OCPSolver(tr, p['solver'], problems.solver_options(p),
-                               progress=p['solver'] in SOLVERS_WITH_PROGRESS)
+            options, progress = problems.solver_options(p), p['solver'] in SOLVERS_WITH_PROGRESS
+            if not compile and not progress and not solvers.available(tr, p['solver'], options):
+                return None
+            solver = OCPSolver(tr, p['solver'], options, progress=progress)
             if fatrop:
                 solver.solver = SolverProcess(solver.solver, p['solve_timeout'])
             self._solvers[key] = solver
         return self._solvers[key]
 
     def prepare(self) -> str:
-        """Build the solver that a request with every field left to its default uses, so that the first such
-        request only solves; not the flat method's (none) nor one that compiles C (a JIT fatrop; ilqr and ddp,
-        whose derivatives are compiled): a compile, seconds to tens of seconds, stays with the first request
-        that needs it rather than competing with whatever starts beside the planner. Returns what it did;
-        ValueError: the defaults cannot be solved (such a request is refused with the same reason)."""
+        """Build the solver that a request with every field left to its default uses, and solve that request
+        once, so that the first such request solves as fast as the later ones (a fatrop child process is
+        then forked and warm); not the flat method's (none), ilqr's and ddp's (their derivatives are
+        compiled) nor a JIT solver's that is not in the cache: a compile, seconds to a minute, stays with the
+        first request that needs it rather than competing with whatever starts beside the planner. Returns
+        what it did; ValueError: the defaults cannot be solved (such a request is refused with the same
+        reason)."""
         p = self.p
         what = f'{p["method"]}, N = {p["knots"]}{", free final time" if p["free_final_time"] else ""}'
         if p['method'] == flatness.METHOD:
             return f'{what}: needs no solver'
         if p['method'] in ddp.METHODS:
             return f'{what}: its compiled derivatives are built by the first request'
-        if p['solver'] not in SOLVERS_WITH_PROGRESS and problems.solver_options(p).get('jit'):
-            return f'{what}: its JIT-compiled {p["solver"]} is loaded, or compiled, by the first request'
-        self.solver_for(p['method'], p['knots'], p['free_final_time'])
-        return f'{what} with {p["solver"]}: solver built'
+        if self.solver_for(p['method'], p['knots'], p['free_final_time'], compile=False) is None:
+            return f'{what}: its JIT-compiled {p["solver"]} is not in the cache yet: the first request compiles it'
+        warm = self.plan()
+        return (f'{what} with {p["solver"]}: solver built, defaults solved once in '
+                f'{1e3 * warm.trajectory.solve_time:.0f} ms{"" if warm.success else " (" + warm.message + ")"}')
 
     def plan(self, start=None, goal=None, horizon=None, knots=None, method=None, dense_samples: int = 0,
              free_final_time=None, robot: str = '', listener=None) -> Plan:

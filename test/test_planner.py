@@ -152,3 +152,22 @@ def test_bad_configuration_is_refused_at_start_up():
         planner.Planner(config.validate(planner.SCHEMA, dict(values, Q=[1.0])))
     with pytest.raises(config.ParameterError, match='start: needs 4 values'):
         planner.Planner(config.validate(planner.SCHEMA, dict(values, start=[0.0])))
+
+
+def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_request(tmp_path, monkeypatch):
+    """The start-up build (planner_node's "ready:") solves the defaults once; a JIT fatrop that is not in the
+    cache is not compiled there (a compile would compete with what starts beside the planner), one that is
+    is loaded."""
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(tmp_path))
+    jit = {'solver': 'fatrop', 'knots': 10, 'solver_options.fatrop.jit': True,
+           'solver_options.fatrop.compiler': 'shell', 'solver_options.fatrop.jit_options.flags': ['-O0']}
+    pl = planner_for('pendulum', **jit)
+    assert 'not in the cache yet: the first request compiles it' in pl.prepare()
+    assert not list(tmp_path.glob('*.so')) and not pl._solvers
+    first = pl.plan()   # compiles
+    assert first.success and len(list(tmp_path.glob('*.so'))) == 1
+    fresh = planner_for('pendulum', **jit)
+    said = fresh.prepare()
+    assert said.startswith(f"{fresh.p['method']}, N = 10 with fatrop: solver built, defaults solved once in"), said
+    assert fresh.plan().trajectory.cost == pytest.approx(first.trajectory.cost, rel=1e-9)
+    assert 'defaults solved once in' in planner_for('pendulum', knots=10).prepare()   # ipopt: built, solved

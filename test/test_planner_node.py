@@ -99,7 +99,8 @@ def test_plans_are_latched_on_trajectory_and_reported_on_diagnostics(ros, planne
 def test_an_empty_request_plans_the_configured_problem(ros, planner_proc):
     """Issue 8.5: every field's zero/empty value means "as configured", horizon included; the node built
     that problem's solver at start-up, before any request."""
-    planner_proc.wait_for_output(r'ready: hermite_simpson, N = 50 with ipopt: solver built \(\d', timeout=30.0)
+    planner_proc.wait_for_output(r'ready: hermite_simpson, N = 50 with ipopt: solver built, defaults solved once in '
+                                 r'\d+ ms \(\d', timeout=30.0)
     res = ros.call(PlanTrajectory, SERVICE, request(), timeout=60.0, resend=QUERY_RESEND_S)
     assert res.success and res.robot == 'cartpole' and len(res.trajectory.points) == 51, res.message
     assert seconds_of(res.trajectory.points[-1].time_from_start) == pytest.approx(2.0)

@@ -12,8 +12,8 @@ the waiting ones stays free, so a solve never blocks the node's other callbacks 
 queries, cancel requests). After a service call the display trajectory and the diagnostics are published
 by a thread of their own, REPORT_DELAY_S after the answer: the resampled display trajectory takes
 milliseconds to build, which are then neither on the caller's round trip nor contending for the GIL while
-the answer goes out. At start-up a thread of its own builds the solver of the configured problem (the
-request "{}"), holding the solver's turn, and logs "ready: ..."; see Planner.prepare.
+the answer goes out. At start-up that thread first builds the solver of the configured problem (the
+request "{}") and solves it once, holding the solver's turn, and logs "ready: ..."; see Planner.prepare.
 
 Test-only hook: the environment variable NMPC_ROS_TEST_SLOW_ITERATION_S=S makes each iteration of an
 action goal's solve take S s longer (a long solve, for the tests that kill the planner during one).
@@ -58,8 +58,10 @@ class PlannerNode(ConfiguredNode):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.turns, self.turns_lock = deque(), threading.Lock()   # an Event per request: the solving one first
         self.reports = queue.SimpleQueue()   # (due time [s, monotonic], publish) in answer order; None: stop
-        self.reporter = threading.Thread(target=self._publish_reports, name='planner_reports', daemon=True)
-        self.reporter.start()
+        # the start-up build runs on the reporter's thread, which lives as long as the node: a fatrop solver
+        # process forked there (its warm-up solve) dies with the thread that forked it (solver_process)
+        self.reporter = threading.Thread(target=lambda: (self._prepare(), self._publish_reports()),
+                                         name='planner_reports', daemon=True)
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.feedback_topic = self.resolve_topic_name('~/plan_trajectory') + '/_action/feedback'
@@ -68,7 +70,7 @@ class PlannerNode(ConfiguredNode):
                                    callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f'planning for {p["robot"]} ({", ".join(self.planner.model.state_names)}); '
                                f'default {p["method"]}, N = {p["knots"]}, solver {p["solver"]}')
-        threading.Thread(target=self._prepare, name='planner_prepare', daemon=True).start()
+        self.reporter.start()
 
     def _prepare(self):
         """Build the defaults' solver before the first request needs it, holding the solver's turn: a request
