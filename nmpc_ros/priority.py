@@ -20,9 +20,10 @@ NICE = Param('nice', 'int', -10, 'scheduling priority (Linux nice, -20 ... 19) o
              'processes they start, set at start-up; below 0 needs CAP_SYS_NICE (else WARN, and the priority is '
              'kept); 0: keep it', lambda v: None if -20 <= v <= 19 else 'must be in -20 ... 19')
 REALTIME = Param('realtime_priority', 'int', 10, 'SCHED_FIFO priority (1 ... 99) of the thread that takes the '
-                 'states and publishes the commands, set when it starts (the threads and processes it starts get the '
-                 'normal policy); needs CAP_SYS_NICE or an RLIMIT_RTPRIO that allows it (else WARN, and it keeps its '
-                 'nice); 0: not asked', lambda v: None if 0 <= v <= 99 else 'must be in 0 ... 99')
+                 'states and publishes the commands, set when it starts, and one higher (at most 99) of the watchdog '
+                 'thread (the threads and processes they start get the normal policy); needs CAP_SYS_NICE or an '
+                 'RLIMIT_RTPRIO that allows it (else WARN, and the thread keeps its nice); 0: not asked',
+                 lambda v: None if 0 <= v <= 99 else 'must be in 0 ... 99')
 
 
 def set_priority(node, nice: int):
@@ -46,14 +47,15 @@ def renice(nice: int) -> Optional[str]:
     return None
 
 
-def set_realtime(priority: int) -> Optional[str]:
-    """Run the calling thread under SCHED_FIFO at ``priority`` (1 … 99); threads and processes it starts later
-    get the normal policy (SCHED_RESET_ON_FORK; a nice below 0 becomes 0). Returns None, or why it was refused
-    (the thread then keeps its policy and nice)."""
+def set_realtime(priority: int, thread: str = 'state thread') -> Optional[str]:
+    """Run the calling thread (named ``thread`` in the refusal) under SCHED_FIFO at ``priority`` (1 … 99);
+    threads and processes it starts later get the normal policy (SCHED_RESET_ON_FORK; a nice below 0
+    becomes 0). Returns None, or why it was refused (the thread then keeps its policy and nice)."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
     except PermissionError as e:
-        return (f'realtime_priority {priority} refused ({e.strerror}: it needs CAP_SYS_NICE or an RLIMIT_RTPRIO that '
-                f'allows it, and real-time time in its cgroup, e.g. a container\'s cpu.rt_runtime_us); the state '
-                f'thread runs at nice {os.getpriority(os.PRIO_PROCESS, 0)}, set realtime_priority: 0 to not ask')
+        return (f'{thread}: SCHED_FIFO priority {priority} refused ({e.strerror}: it needs CAP_SYS_NICE or an '
+                f'RLIMIT_RTPRIO that allows it, and real-time time in its cgroup, e.g. a container\'s '
+                f'cpu.rt_runtime_us); it runs at nice {os.getpriority(os.PRIO_PROCESS, 0)}, set realtime_priority: 0 '
+                'to not ask')
     return None

@@ -1,7 +1,7 @@
 """The nodes' scheduling priority (parameters ``nice`` and ``realtime_priority``, nmpc_ros/priority.py) as real
 processes: nmpc_node's threads and its solver process, and sim_node's threads, run at the nice they are given,
-nmpc_node's state thread alone under SCHED_FIFO, and a priority a node may not take is refused with a WARN
-that says why, while it commands as usual."""
+nmpc_node's state thread under SCHED_FIFO (its watchdog thread one higher), and a priority a node may not take
+is refused with a WARN that says why, while it commands as usual."""
 import os
 import shutil
 import signal
@@ -56,9 +56,10 @@ def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
     assert children, 'the fatrop controller solves in a child process'
     threads = {pid: nice_of(pid) for pid in [node.proc.pid, *children]}
     assert len(threads[node.proc.pid]) > 3 and all(n == -5 for t in threads.values() for n in t.values()), threads
-    node.wait_for_output(r'state thread: SCHED_FIFO priority 7|realtime_priority 7 refused', timeout=30.0)
-    if node.has_output(r'state thread: SCHED_FIFO priority 7'):   # the state thread alone
-        assert list(fifo_of(node.proc.pid).values()) == [7], fifo_of(node.proc.pid)
+    node.wait_for_output(r'state thread: SCHED_FIFO priority 7( refused)?', timeout=30.0)
+    if not node.has_output(r'state thread: SCHED_FIFO priority 7 refused'):   # it, and the watchdog one higher
+        node.wait_for_output(r'watchdog thread: SCHED_FIFO priority 8', timeout=10.0)
+        assert sorted(fifo_of(node.proc.pid).values()) == [7, 8], fifo_of(node.proc.pid)
     else:
         assert not fifo_of(node.proc.pid)
     # a solver process killed is forked again by the state thread: at the node's nice, not under SCHED_FIFO
@@ -88,6 +89,7 @@ def test_a_nice_the_node_may_not_take_is_refused_with_a_warning(ros, spawn):
     assert node.has_output(r'\[WARN\].*nice -10 refused \(Permission denied: it needs CAP_SYS_NICE'), node.output
     assert node.has_output(r'nice 0$|nice 0\n'), node.output
     assert set(nice_of(node.proc.pid).values()) == {0}
-    assert node.has_output(r'\[WARN\].*realtime_priority 10 refused \(Operation not permitted: it needs CAP_SYS_NICE'), \
-        node.output
+    for thread, priority in (('state', 10), ('watchdog', 11)):   # (each thread logs its own, when it starts)
+        node.wait_for_output(rf'\[WARN\].*{thread} thread: SCHED_FIFO priority {priority} refused \(Operation not '
+                             r'permitted: it needs CAP_SYS_NICE.*it runs at nice 0', timeout=10.0)
     assert not fifo_of(node.proc.pid)

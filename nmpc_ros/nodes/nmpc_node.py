@@ -200,14 +200,16 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.get_logger().info(f'{p["mode"]} mode at {p["rate"]} Hz for {p["robot"]}; solver {p["solver"]}, '
                                f'N = {p["horizon_steps"]}, dt = {p["dt"]} s; nice {os.getpriority(os.PRIO_PROCESS, 0)}')
 
-    def realtime(self):
-        """On the state thread, before its first state: SCHED_FIFO at ``realtime_priority`` (0: not asked)."""
-        priority = self.p['realtime_priority']
-        refused = set_realtime(priority) if priority else None
+    def realtime(self, thread: str = 'state thread', above: int = 0):
+        """On the state thread, before its first state, SCHED_FIFO at ``realtime_priority`` (0: not asked); on
+        the watchdog thread (``above`` 1) one higher (at most 99): it must run while a step is stuck, also
+        on one core."""
+        priority = self.p['realtime_priority'] and min(self.p['realtime_priority'] + above, 99)
+        refused = set_realtime(priority, thread) if priority else None
         if refused:
             self.get_logger().warn(refused)
         elif priority:
-            self.get_logger().info(f'state thread: SCHED_FIFO priority {priority}')
+            self.get_logger().info(f'{thread}: SCHED_FIFO priority {priority}')
 
     # -- inputs ---------------------------------------------------------------------------------------
     def now(self) -> float:
@@ -473,6 +475,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         while a step has run for more than STUCK_STEP_S (a solve not returning), the safe command and
         ERROR. Runs whatever the executor does. (A slow step under that limit is not cut in on: its
         command follows, and the simulator holds the previous one meanwhile.)"""
+        self.realtime('watchdog thread', above=1)
         period = self.p['state_timeout']
         while not self.watchdog_stop.wait(period):
             now, step_started = time.monotonic(), self.step_started
