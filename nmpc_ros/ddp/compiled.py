@@ -1,43 +1,32 @@
 """CasADi functions compiled to machine code once, cached, and called on numpy arrays.
 
-The C code CasADi generates for a function is compiled into a shared library under $NMPC_ROS_CACHE
-(nmpc_ros.solvers.cache_dir), keyed by the function's serialization, the CasADi version and the flags;
-later processes load it in milliseconds. It is called through ctypes on numpy buffers (see Compiled):
-converting arrays to CasADi matrices and back costs more than the horizon-wide evaluation itself.
+The C code CasADi generates for a function is compiled into a shared library under $NMPC_ROS_CACHE,
+keyed by the function's serialization, the CasADi version and the flags, as the compiled solvers are
+(nmpc_ros.solvers.cached: a lock per entry, a checksum, an atomic rename); later processes load it in
+milliseconds. It is called through ctypes on numpy buffers (see Compiled): converting arrays to CasADi
+matrices and back costs more than the horizon-wide evaluation itself.
 """
 import ctypes
-import hashlib
-import os
-import subprocess
-import tempfile
 
 import casadi as ca
 import numpy as np
 
 from ..buffered import Buffered, densified, require_dense_inputs
-from ..solvers import writable_cache_dir
+from ..solvers import cached
 
-FLAGS = ('-O2', '-shared', '-fPIC')
+JIT_OPTIONS = {'flags': ['-O2']}   # CasADi's shell compiler (solvers.cached)
 IN_PLACE = 4096  # elements: a larger input costs more to copy than its address to take
 
 
-def _library(function: ca.Function):
-    key = hashlib.sha256((function.serialize() + ca.__version__ + ' '.join(FLAGS)).encode()).hexdigest()[:20]
+def _library(function: ca.Function) -> ctypes.CDLL:
+    """The shared library of ``function``'s generated C code (casadi_int: long long), from the cache."""
+    def generate(source: str):
+        code = ca.CodeGenerator(source, {'casadi_int': 'long long int'})
+        code.add(function)
+        code.generate()
     name = function.name()
-    path = writable_cache_dir() / f'ddp_{name}_{key}.so'
-    if not path.is_file():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent) as work:
-            source = ca.CodeGenerator(f'{name}.c', {'casadi_int': 'long long int'})
-            source.add(function)
-            source.generate(work + os.sep)
-            partial = f'{path}.{os.getpid()}.partial'
-            result = subprocess.run([os.environ.get('CC', 'cc'), *FLAGS, os.path.join(work, f'{name}.c'), '-o',
-                                     partial, '-lm'], capture_output=True, text=True)
-            if result.returncode:
-                raise RuntimeError(f'compiling {name} failed: {result.stderr[-2000:]}')
-            os.replace(partial, path)  # atomic: a concurrent reader sees the whole library or none
-    return ctypes.CDLL(str(path))
+    return cached(f'ddp_{name}', function.serialize(), JIT_OPTIONS, f'ddp {name}', JIT_OPTIONS, generate,
+                  ctypes.CDLL)
 
 
 class Compiled:
