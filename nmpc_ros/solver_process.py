@@ -17,7 +17,10 @@ import signal
 import socket
 from multiprocessing.connection import Connection
 
+import casadi as ca
 import numpy as np
+
+from .buffered import NamedCall
 
 STATS = ('success', 'return_status', 'iter_count')   # the entries of stats() passed back to the caller
 _PR_SET_PDEATHSIG = 1
@@ -93,15 +96,16 @@ def _serve(function, sock, parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     conn = Connection(sock.detach())
+    call = NamedCall(function) if isinstance(function, ca.Function) else function
     while True:
         try:
             args = conn.recv()
         except EOFError:
             return
         try:
-            res = function(**args)
+            res = call(**args)
         except Exception as e:  # (bad arguments) raised in the caller as RuntimeError
             conn.send((None, {'error': str(e)}))
             continue
-        stats = function.stats()
+        stats = call.stats()
         conn.send(({k: np.array(v, float).squeeze() for k, v in res.items()}, {k: stats.get(k) for k in STATS}))

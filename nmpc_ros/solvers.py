@@ -29,6 +29,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .buffered import NamedCall
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS, Progress
 from .trajectory import Trajectory
 from .transcription import MultipleShooting
@@ -244,6 +245,7 @@ class OCPSolver:
         self.progress = Progress(f'{transcription.name}_progress', nlp['x'].numel(), nlp['g'].numel()) \
             if progress else None
         self.solver = build(transcription, solver, options, self.progress)
+        self._named = None   # NamedCall of self.solver (replaced by a SolverProcess or a C step elsewhere)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
               weights=None, listener=None) -> Trajectory:
@@ -273,18 +275,28 @@ class OCPSolver:
             self.progress.start(lbg, ubg, listener)
         elif listener is not None:
             raise ValueError('this solver was built without progress reports')
+        call = self._call()
         start = time.perf_counter()
-        sol = self.solver(**args)
+        sol = call(**args)
         elapsed = time.perf_counter() - start
-        stats = self.solver.stats()
+        stats = call.stats()
         w = np.array(sol['x']).ravel()
         g = np.array(sol['g']).ravel()
         violation = float(max(np.max(lbg - g, initial=0.0), np.max(g - ubg, initial=0.0)))
         v = tr.read(w, p)
         t = np.linspace(0.0, v['T'], tr.N + 1)
-        return Trajectory(t=t, x=v['X'], u=v['U'], cost=float(sol['f']), success=bool(stats.get('success')),
+        return Trajectory(t=t, x=v['X'], u=v['U'], cost=float(np.ravel(sol['f'])[0]),
+                          success=bool(stats.get('success')),
                           status=str(stats.get('return_status', '')), iterations=int(stats.get('iter_count', 0)),
                           solve_time=elapsed, transcription=tr,
                           raw={k: val for k, val in v.items() if k not in ('T', 'X', 'U')},
                           w=w, lam_x=np.array(sol['lam_x']).ravel(), lam_g=np.array(sol['lam_g']).ravel(),
                           violation=violation)
+
+    def _call(self):
+        """``self.solver`` called by name: through buffers (NamedCall) when it is a CasADi Function."""
+        if not isinstance(self.solver, ca.Function):
+            return self.solver
+        if self._named is None or self._named.function is not self.solver:
+            self._named = NamedCall(self.solver)
+        return self._named

@@ -2,7 +2,9 @@
 import casadi as ca
 import numpy as np
 
-from nmpc_ros.buffered import Buffered, densified
+import pytest
+
+from nmpc_ros.buffered import Buffered, NamedCall, densified
 
 
 def test_densified_calls_the_function_it_wraps_instead_of_inlining_it():
@@ -20,3 +22,21 @@ def test_densified_calls_the_function_it_wraps_instead_of_inlining_it():
     a = np.arange(10.0).reshape(2, 5, order='F')
     out = Buffered(f, dense=True)(a)[0]
     assert out.shape == (2, 5) and np.array_equal(out, np.vstack([a[0] * a[1], np.zeros(5)]))
+
+
+def test_a_named_call_through_buffers_answers_as_the_dict_call():
+    """An nlpsol called by input name through its buffers (NamedCall, as OCPSolver and the solver process
+    call theirs): the dict call's outputs and stats (an input not given takes its default, as there: lbx
+    -inf); an unknown name is refused, not dropped."""
+    x, p = ca.SX.sym('x', 2), ca.SX.sym('p')
+    solver = ca.nlpsol('s', 'ipopt', {'x': x, 'p': p, 'f': (x[0] - p) ** 2 + (x[1] - 2) ** 2, 'g': x[0] + x[1]},
+                       {'print_time': False, 'ipopt': {'print_level': 0, 'sb': 'yes'}})
+    call = NamedCall(solver)
+    for bounds in ({'ubg': 10.0}, {'ubg': 1.0}):   # inactive, then active: other iterations
+        args = dict(p=3.0, lbg=-10.0, **bounds)
+        expected, out = solver(**args), call(**args)
+        assert set(out) == set(expected)
+        assert all(np.allclose(np.ravel(out[k]), np.ravel(expected[k].full()), atol=1e-12) for k in out)
+        assert call.stats()['iter_count'] == solver.stats()['iter_count'] and call.stats()['success']
+    with pytest.raises(ValueError, match='no input lbz'):
+        call(lbz=0.0)
