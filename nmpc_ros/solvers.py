@@ -68,9 +68,12 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
 
 def available(transcription, solver: str = 'ipopt', options: dict = None) -> bool:
     """Whether ``build`` would be quick: False only for a jit solver whose library is not in the cache
-    (build would compile it: seconds to a minute)."""
+    (build would compile it: seconds to a minute). ValueError for what build would refuse."""
     name, opts = _nlpsol_options(transcription, solver, options)
-    return not opts.get('jit') or intact(_entry(name, _signature(transcription.nlp), opts))
+    if not opts.get('jit'):
+        return True
+    _split(opts)   # ValueError now for a compiler the cache cannot take, as build would raise
+    return intact(_entry(name, _signature(transcription.nlp), opts))
 
 
 def _nlpsol_options(transcription, solver, options):

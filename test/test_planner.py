@@ -171,3 +171,16 @@ def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_req
     assert said.startswith(f"{fresh.p['method']}, N = 10 with fatrop: solver built, defaults solved once in"), said
     assert fresh.plan().trajectory.cost == pytest.approx(first.trajectory.cost, rel=1e-9)
     assert 'defaults solved once in' in planner_for('pendulum', knots=10).prepare()   # ipopt: built, solved
+
+
+def test_a_jit_compiler_the_cache_cannot_take_is_refused_at_start_up_and_per_request(tmp_path, monkeypatch):
+    """Issue 13: compiled solvers are cached as shared libraries, which only CasADi's shell compiler writes:
+    another compiler plugin is refused with the reason (planner_node's start-up warning, a request's answer)."""
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(tmp_path))
+    pl = planner_for('pendulum', solver='fatrop', knots=10, **{'solver_options.fatrop.jit': True,
+                                                               'solver_options.fatrop.compiler': 'clang'})
+    with pytest.raises(ValueError, match="compiler: 'clang': compiled solvers are cached as shared libraries"):
+        pl.prepare()
+    with pytest.raises(planner.PlanRequestError, match='needs compiler: shell'):
+        pl.plan()
+    assert not list(tmp_path.glob('*.so'))
