@@ -5,6 +5,7 @@ evaluating a horizon's derivatives once they are compiled. Through the buffers a
 beyond the copies of its arguments and results.
 """
 import threading
+import types
 
 import casadi as ca
 import numpy as np
@@ -30,14 +31,15 @@ def densified(function: ca.Function) -> ca.Function:
 class Buffered:
     """``function`` (dense inputs) called on numpy arrays. dense False: each result is its output's nonzeros
     (nnz,) in CasADi's column-major order; True: each output densified, a (rows, cols) array. Results are
-    copies; each thread has buffers of its own (no lock, so a forked child cannot inherit a held one)."""
+    copies. Each thread has buffers (and so a memory of the function) of its own (no lock, so a forked child
+    cannot inherit a held one); shared: one set for every thread, whose calls the caller serializes."""
 
-    def __init__(self, function: ca.Function, dense: bool = False):
+    def __init__(self, function: ca.Function, dense: bool = False, shared: bool = False):
         require_dense_inputs(function)
         function = densified(function) if dense else function
-        self.function = function
+        self.function, self.shared = function, shared
         self.shapes = [function.size_out(i) for i in range(function.n_out())] if dense else None
-        self._local = threading.local()
+        self._local = types.SimpleNamespace() if shared else threading.local()
 
     def _buffers(self):
         """This thread's (buffer, eval, inputs, outputs)."""
@@ -54,8 +56,12 @@ class Buffered:
 
     def __call__(self, *args) -> list:
         buffer, evaluate, inputs, out = getattr(self._local, 'buffers', None) or self._buffers()
-        for i, a in zip(inputs, args):
-            i[:] = a if getattr(a, 'ndim', 0) == 1 else np.ravel(a, order='F')
+        for k, (i, a) in enumerate(zip(inputs, args)):
+            try:
+                i[:] = a if getattr(a, 'ndim', 0) == 1 else np.ravel(a, order='F')
+            except ValueError:
+                raise ValueError(f'{self.function.name()}: input {self.function.name_in(k)} needs {i.size} values, '
+                                 f'got {np.size(a)}') from None
         evaluate()
         if buffer.ret():
             raise RuntimeError(f'{self.function.name()}: evaluation failed')
@@ -64,26 +70,38 @@ class Buffered:
         return [o.reshape(s, order='F').copy() for o, s in zip(out, self.shapes)]
 
     def stats(self) -> dict:
-        """The calling thread's buffer's stats() of its last call (an nlpsol's iterations, status)."""
-        return self._local.buffers[0].stats()
+        """stats() of the last call through these buffers (the calling thread's, unless shared): an nlpsol's
+        iterations and status."""
+        buffers = getattr(self._local, 'buffers', None)
+        if buffers is None:
+            raise RuntimeError(f'{self.function.name()}: no call yet{"" if self.shared else " on this thread"}')
+        return buffers[0].stats()
 
 
 class NamedCall:
     """``function(**args)`` by input name as CasADi's call, through Buffered (dense inputs): ``args`` are
     arrays (an input not given takes its default, e.g. an nlpsol's lbx -inf) and the result is {output
-    name: its nonzeros (nnz,)}; ``stats()`` as the function's. For an nlpsol of HS N = 50 it saves about
-    0.7 ms a call over the dict call."""
+    name: its nonzeros (nnz,)}; ``stats()`` those of the last call. One set of buffers, so one memory of the
+    function, for every thread: calls from several threads take turns. For an nlpsol of HS N = 50 it saves
+    about 0.7 ms a call over the dict call."""
 
     def __init__(self, function: ca.Function):
-        self.function, self.buffered = function, Buffered(function)
+        self.function, self.buffered = function, Buffered(function, shared=True)
         self.names_in, self.names_out = function.name_in(), function.name_out()
         self.defaults = [np.full(function.nnz_in(i), function.default_in(i)) for i in range(function.n_in())]
+        self.lock, self._stats = threading.Lock(), None
 
     def __call__(self, **args) -> dict:
         unknown = set(args) - set(self.names_in)
         if unknown:
             raise ValueError(f'{self.function.name()}: no input {", ".join(sorted(unknown))}')
-        return dict(zip(self.names_out, self.buffered(*[args.get(n, d) for n, d in zip(self.names_in, self.defaults)])))
+        with self.lock:   # one memory of the function whatever the thread: a warm-up warms the next call's
+            out = self.buffered(*[args.get(n, d) for n, d in zip(self.names_in, self.defaults)])
+            self._stats = self.buffered.stats()
+        return dict(zip(self.names_out, out))
 
     def stats(self) -> dict:
-        return self.buffered.stats()
+        """The last call's stats() (RuntimeError before any)."""
+        if self._stats is None:
+            raise RuntimeError(f'{self.function.name()}: no call yet')
+        return self._stats

@@ -133,11 +133,11 @@ class Planner:
     def prepare(self) -> str:
         """Build the solver that a request with every field left to its default uses, and solve that request
         once, so that the first such request solves as fast as the later ones (a fatrop child process is
-        then forked and warm); not the flat method's (none), ilqr's and ddp's (their derivatives are
-        compiled) nor a JIT solver's that is not in the cache: a compile, seconds to a minute, stays with the
-        first request that needs it rather than competing with whatever starts beside the planner. Returns
-        what it did; ValueError: the defaults cannot be solved (such a request is refused with the same
-        reason)."""
+        then forked and warm; a request that comes meanwhile waits for this solve too). Not the flat method's
+        (none), ilqr's and ddp's (their derivatives are compiled) nor a JIT solver's that is not in the
+        cache: a compile, seconds to a minute, stays with the first request that needs it rather than
+        competing with whatever starts beside the planner. Returns what it did; ValueError: the defaults
+        cannot be solved (such a request is refused with the same reason)."""
         p = self.p
         what = f'{p["method"]}, N = {p["knots"]}{", free final time" if p["free_final_time"] else ""}'
         if p['method'] == flatness.METHOD:

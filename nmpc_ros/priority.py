@@ -8,7 +8,8 @@ that allows it (e.g. ``@realtime - nice -10`` in /etc/security/limits.conf).
 
 A nice value only weighs a task's share of a CPU against the others': at 200 Hz on 2 cores nmpc_node missed
 27-54 deadlines a minute, 0-1 with its state thread under SCHED_FIFO (``set_realtime``; bench/nmpc_node_rate.py
---rate 200). That needs CAP_SYS_NICE or an RLIMIT_RTPRIO that allows it (``@realtime - rtprio 10``).
+--rate 200); its watchdog thread runs one priority higher. That needs CAP_SYS_NICE or an RLIMIT_RTPRIO that
+allows it (``@realtime - rtprio 11`` for the default 10).
 """
 import os
 from typing import Optional

@@ -60,7 +60,7 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
     if opts.get('jit'):
         if callback is not None:
             raise ValueError('an iteration callback cannot be compiled into a jit solver')
-        return compiled(name, solver, transcription.nlp, opts)
+        return compiled(name, solver, transcription.nlp, opts, transcription.signature)
     if callback is not None:
         opts['iteration_callback'] = callback
     return ca.nlpsol(name, solver, transcription.nlp, opts)
@@ -72,8 +72,8 @@ def available(transcription, solver: str = 'ipopt', options: dict = None) -> boo
     name, opts = _nlpsol_options(transcription, solver, options)
     if not opts.get('jit'):
         return True
-    _split(opts)   # ValueError now for a compiler the cache cannot take, as build would raise
-    return intact(_entry(name, _signature(transcription.nlp), opts))
+    _split(opts)   # ValueError now for what the cache cannot take, as build would raise
+    return intact(_entry(name, transcription.signature, opts))
 
 
 def _nlpsol_options(transcription, solver, options):
@@ -136,23 +136,35 @@ def intact(path: Path) -> bool:
 
 
 JIT_OPTIONS = ('jit', 'compiler', 'jit_options')  # how the code is compiled (rti_split: its own functions)
+CODE_ONLY = ('expand',)   # options that shape the generated code only (in the cache key, not given at load)
+SET_BY_THE_CACHE = {'': ('jit_name', 'jit_serialize', 'jit_temp_suffix', 'jit_cleanup'),
+                    'jit_options.': ('directory', 'name', 'temp_suffix', 'cleanup')}
+_COMPILING = threading.Lock()   # a compile changes the process's working directory
 
 
 def _split(opts: dict):
-    """(the compiler options: jit_options, the other options without jit, compiler, jit_options); refuses a
-    compiler plugin other than 'shell' (the cache keeps the shared library it writes)."""
+    """(the compiler options: jit_options, the options the loaded solver is given: without jit, compiler,
+    jit_options and CODE_ONLY); refuses a compiler plugin other than 'shell' (the cache keeps the shared
+    library it writes) and the options the cache sets itself."""
     if opts.get('compiler', 'shell') != 'shell':
         raise ValueError(f"compiler: {opts['compiler']!r}: compiled solvers are cached as shared libraries, "
                          "which needs compiler: shell")
-    return opts.get('jit_options', {}), {k: v for k, v in opts.items() if k not in JIT_OPTIONS}
+    jit_options = opts.get('jit_options', {})
+    for prefix, names in SET_BY_THE_CACHE.items():
+        taken = [prefix + n for n in names if n in (jit_options if prefix else opts)]
+        if taken:
+            raise ValueError(f'{", ".join(taken)}: set by the cache of compiled solvers (solvers.cached), not '
+                             'configurable')
+    return jit_options, {k: v for k, v in opts.items() if k not in JIT_OPTIONS + CODE_ONLY}
 
 
-def compiled(name: str, solver: str, nlp: dict, opts: dict) -> ca.Function:
+def compiled(name: str, solver: str, nlp: dict, opts: dict, signature: str) -> ca.Function:
     """The nlpsol for ``nlp`` and ``opts`` whose NLP functions (and their derivatives) are compiled: its
     shared library from the cache, or generated, compiled and cached now (see cached); the library
-    holds the code only, the solver's own options are given when it is loaded."""
+    holds the code only, the solver's own options are given when it is loaded. ``signature``: the NLP's
+    (Transcription.signature)."""
     jit_options, plain = _split(opts)
-    return cached(name, _signature(nlp), opts, f'{name} with {solver}', jit_options,
+    return cached(name, signature, opts, f'{name} with {solver}', jit_options,
                   lambda source: ca.nlpsol(name, solver, nlp, plain).generate_dependencies(source),
                   lambda library: ca.nlpsol(name, solver, library, plain))
 
@@ -164,11 +176,6 @@ def compiled_function(name: str, inputs: list, outputs: list, opts: dict) -> ca.
     function = ca.Function(name, inputs, outputs)
     return cached(name, function.serialize(), opts, name, jit_options, function.generate,
                   lambda library: ca.external(name, library))
-
-
-def _signature(nlp: dict) -> str:
-    """What identifies an NLP: its functions f, g of (x, p), serialized (about 10 ms for HS, N = 50)."""
-    return ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
 
 
 def _entry(name: str, signature: str, opts: dict) -> Path:
@@ -220,6 +227,7 @@ def _compile(what: str, generate, jit_options: dict, path: Path):
           f'solver; cached as {path})',
           file=sys.stderr, flush=True)
     threading.Thread(target=progress, daemon=True).start()
+    _COMPILING.acquire()
     cwd = os.getcwd()
     os.chdir(build)  # CasADi writes the generated C source to the working directory
     try:
@@ -232,6 +240,7 @@ def _compile(what: str, generate, jit_options: dict, path: Path):
     finally:
         done.set()
         os.chdir(cwd)
+        _COMPILING.release()
         shutil.rmtree(build, ignore_errors=True)
     print(f'[nmpc_ros] compiled {what} in {time.monotonic() - started:.1f} s', file=sys.stderr, flush=True)
 

@@ -1,4 +1,6 @@
 """nmpc_ros.buffered: functions called on numpy arrays through CasADi's buffers."""
+import threading
+
 import casadi as ca
 import numpy as np
 
@@ -32,6 +34,8 @@ def test_a_named_call_through_buffers_answers_as_the_dict_call():
     solver = ca.nlpsol('s', 'ipopt', {'x': x, 'p': p, 'f': (x[0] - p) ** 2 + (x[1] - 2) ** 2, 'g': x[0] + x[1]},
                        {'print_time': False, 'ipopt': {'print_level': 0, 'sb': 'yes'}})
     call = NamedCall(solver)
+    with pytest.raises(RuntimeError, match='no call yet'):
+        call.stats()
     for bounds in ({'ubg': 10.0}, {'ubg': 1.0}):   # inactive, then active: other iterations
         args = dict(p=3.0, lbg=-10.0, **bounds)
         expected, out = solver(**args), call(**args)
@@ -40,3 +44,11 @@ def test_a_named_call_through_buffers_answers_as_the_dict_call():
         assert call.stats()['iter_count'] == solver.stats()['iter_count'] and call.stats()['success']
     with pytest.raises(ValueError, match='no input lbz'):
         call(lbz=0.0)
+    with pytest.raises(ValueError, match='input lbx needs 2 values, got 3'):
+        call(p=3.0, lbx=[0.0, 0.0, 0.0])
+    # one set of buffers for every thread: a call on another thread is the one stats() reports here
+    assert call.stats()['success']
+    worker = threading.Thread(target=lambda: call(p=3.0, lbx=[0.0, 0.0], ubx=[1.0, 1.0], lbg=100.0, ubg=100.0))
+    worker.start()
+    worker.join()   # (infeasible: x <= 1 and x0 + x1 = 100)
+    assert not call.stats()['success'] and 'nfeasible' in call.stats()['return_status'], call.stats()

@@ -154,7 +154,7 @@ def test_bad_configuration_is_refused_at_start_up():
         planner.Planner(config.validate(planner.SCHEMA, dict(values, start=[0.0])))
 
 
-def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_request(tmp_path, monkeypatch):
+def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_request(tmp_path, monkeypatch, capfd):
     """The start-up build (planner_node's "ready:") solves the defaults once; a JIT fatrop that is not in the
     cache is not compiled there (a compile would compete with what starts beside the planner), one that is
     is loaded."""
@@ -165,9 +165,12 @@ def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_req
     assert 'not in the cache yet: the first request compiles it' in pl.prepare()
     assert not list(tmp_path.glob('*.so')) and not pl._solvers
     first = pl.plan()   # compiles
-    assert first.success and len(list(tmp_path.glob('*.so'))) == 1
+    entry, = tmp_path.glob('*.so')
+    assert first.success and capfd.readouterr().err.count('[nmpc_ros] compiling') == 1
+    stamp = entry.stat().st_mtime_ns
     fresh = planner_for('pendulum', **jit)
     said = fresh.prepare()
+    assert entry.stat().st_mtime_ns == stamp and 'compiling' not in capfd.readouterr().err   # loaded
     assert said.startswith(f"{fresh.p['method']}, N = 10 with fatrop: solver built, defaults solved once in"), said
     assert fresh.plan().trajectory.cost == pytest.approx(first.trajectory.cost, rel=1e-9)
     assert 'defaults solved once in' in planner_for('pendulum', knots=10).prepare()   # ipopt: built, solved

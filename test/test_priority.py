@@ -61,6 +61,7 @@ def test_the_nodes_threads_and_its_solver_process_run_at_its_nice(ros, spawn):
         node.wait_for_output(r'watchdog thread: SCHED_FIFO priority 8', timeout=10.0)
         assert sorted(fifo_of(node.proc.pid).values()) == [7, 8], fifo_of(node.proc.pid)
     else:
+        node.wait_for_output(r'watchdog thread: SCHED_FIFO priority 8 refused', timeout=10.0)
         assert not fifo_of(node.proc.pid)
     # a solver process killed is forked again by the state thread: at the node's nice, not under SCHED_FIFO
     os.kill(children[0], signal.SIGKILL)

@@ -68,7 +68,8 @@ def test_jit_solvers_are_compiled_once_then_loaded_from_the_cache(tmp_path, monk
     assert len(entries) == 1 and first.success
     stamp = os.stat(tmp_path / entries[0]).st_mtime_ns
     second = solve()  # same NLP and options: loaded, not compiled again
-    assert os.stat(tmp_path / entries[0]).st_mtime_ns == stamp and sorted(p.name for p in tmp_path.glob('*.so')) == entries
+    assert os.stat(tmp_path / entries[0]).st_mtime_ns == stamp
+    assert sorted(p.name for p in tmp_path.glob('*.so')) == entries
     assert second.success and np.allclose(second.x, first.x) and second.cost == pytest.approx(first.cost)
     assert not list(tmp_path.glob('*.c'))  # no generated sources left in the working directory
     assert solvers.cache_dir() == tmp_path
@@ -114,8 +115,7 @@ def test_weights_are_parameters_not_constants_of_the_nlp():
     for Q in ([10.0, 10.0, 0.1, 0.1], [1.0, 2.0, 3.0, 4.0]):
         p = settings.configured('cartpole', Q=Q, R=[0.5])
         ocp = problems.build_ocp(problems.model_of(p), p, terminal_constraint=False)
-        nlp = transcription.create('multiple_shooting', ocp, 5).nlp
-        signatures.append(ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize())
+        signatures.append(transcription.create('multiple_shooting', ocp, 5).signature)
         assert ocp.weights.get('Q') == pytest.approx(Q)
     assert signatures[0] == signatures[1]
 
@@ -169,3 +169,30 @@ def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monke
     fallback = tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
     assert f'the JIT cache {blocker / "cache"} is not writable' in said and str(fallback) in said, said
     assert len(list(fallback.glob('*.so'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700
+
+
+def test_a_jit_solver_of_an_expanded_nlp_loads_and_solves(tmp_path, monkeypatch):
+    """``expand`` shapes the generated code only: it is in the cache key, not given to the solver made from the
+    library (which has no expression graph to expand); the loaded solver finds the optimum of the plain one."""
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    ocp, case, _ = block_move()
+    tr = transcription.create('multiple_shooting', ocp, 6)
+    plain = OCPSolver(tr, 'ipopt').solve(case['x0'], T=case['T'], goal_lb=case['goal'], goal_ub=case['goal'])
+    for _ in range(2):   # compiled, then loaded
+        s = OCPSolver(tr, 'ipopt', {'expand': True, 'jit': True, 'compiler': 'shell',
+                                    'jit_options': {'flags': ['-O0']}})
+        sol = s.solve(case['x0'], T=case['T'], goal_lb=case['goal'], goal_ub=case['goal'])
+        assert sol.success and sol.cost == pytest.approx(plain.cost, rel=1e-9)
+    assert len(list(tmp_path.glob('*.so'))) == 1
+
+
+@pytest.mark.parametrize('option', [{'jit_name': 'mine'}, {'jit_options': {'directory': '/tmp/'}},
+                                    {'compiler': 'clang'}])
+def test_options_the_cache_sets_itself_are_refused_with_the_reason(tmp_path, monkeypatch, option):
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(tmp_path))
+    ocp, _, _ = block_move()
+    tr = transcription.create('multiple_shooting', ocp, 6)
+    with pytest.raises(ValueError, match='set by the cache of compiled solvers|needs compiler: shell'):
+        OCPSolver(tr, 'ipopt', solvers.merge({'jit': True, 'compiler': 'shell'}, option))
+    assert not list(tmp_path.glob('*.so'))

@@ -48,7 +48,7 @@ def build(folder: Path, cflags) -> Path:
 def cached(solver: ca.Function, tr, dt: float, max_iter: int, cflags) -> Path:
     """The folder of the built library for ``solver`` (sources + libnmpc.so): from the cache, or built now."""
     text = ''.join(f.read_text() for f in [Path(sources.__file__), *sorted(sources.FIXED.iterdir())])
-    signature = ca.Function('nlp', [tr.nlp['x'], tr.nlp['p']], [tr.nlp['f'], tr.nlp['g']]).serialize()
+    signature = tr.signature
     blob = json.dumps([signature, solver.name(), str(solver), list(cflags), dt, max_iter, ca.__version__,
                        tr.lbw.tolist(), tr.ubw.tolist(), tr.lbg.tolist(), tr.ubg.tolist()]) + text
     key = hashlib.sha256(blob.encode()).hexdigest()[:20]

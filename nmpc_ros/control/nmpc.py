@@ -109,7 +109,8 @@ class NMPC:
     def set_options(self, changes: dict, done=None):
         """Rebuild the solver with ``changes`` merged into its options, in a background thread (the current
         solver keeps running meanwhile); the next step after it is ready uses it, warm start included (same
-        transcription). A JIT solver is re-linked from the compiled objects (ccache): seconds, no compile.
+        transcription). A JIT solver whose generated code the change leaves alone (an iteration limit) is
+        compiled again from ccache's objects when ccache is installed: seconds; else the whole compile.
         done(error or None) is called when the new solver is ready or failed."""
         options = merge(self.options, changes)
 

@@ -7,6 +7,7 @@ milliseconds. It is called through ctypes on numpy buffers (see Compiled): conve
 matrices and back costs more than the horizon-wide evaluation itself.
 """
 import ctypes
+import os
 
 import casadi as ca
 import numpy as np
@@ -14,19 +15,21 @@ import numpy as np
 from ..buffered import Buffered, densified, require_dense_inputs
 from ..solvers import cached
 
-JIT_OPTIONS = {'flags': ['-O2']}   # CasADi's shell compiler (solvers.cached)
+COMPILER = {'flags': ['-O2'], 'compiler': os.environ.get('CC', 'gcc')}   # CasADi's shell compiler's options
+CODEGEN = {'casadi_int': 'long long int'}   # (the ctypes calls pass long long sizes)
 IN_PLACE = 4096  # elements: a larger input costs more to copy than its address to take
 
 
 def _library(function: ca.Function) -> ctypes.CDLL:
-    """The shared library of ``function``'s generated C code (casadi_int: long long), from the cache."""
+    """The shared library of ``function``'s generated C code (CODEGEN), compiled with COMPILER, from the
+    cache (solvers.cached, keyed by both)."""
     def generate(source: str):
-        code = ca.CodeGenerator(source, {'casadi_int': 'long long int'})
+        code = ca.CodeGenerator(source, CODEGEN)
         code.add(function)
         code.generate()
     name = function.name()
-    return cached(f'ddp_{name}', function.serialize(), JIT_OPTIONS, f'ddp {name}', JIT_OPTIONS, generate,
-                  ctypes.CDLL)
+    return cached(f'ddp_{name}', function.serialize(), {'jit_options': COMPILER, 'codegen': CODEGEN},
+                  f'ddp {name}', COMPILER, generate, ctypes.CDLL)
 
 
 class Compiled:

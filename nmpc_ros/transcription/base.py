@@ -105,6 +105,7 @@ class Transcription:
         p = ca.vertcat(self.p_x0, self.p_T, *self.p_r, *self._weights)
         g = ca.vertcat(*[c.expr for c in self._g]) if self._g else ca.SX(0, 1)
         self.nlp = {'x': w, 'p': p, 'f': self.J, 'g': g}
+        self._signature = None
         self.lbw = np.concatenate([v.lb for v in self._vars])
         self.ubw = np.concatenate([v.ub for v in self._vars])
         self.lbg = np.concatenate([c.lb for c in self._g]) if self._g else np.zeros(0)
@@ -199,6 +200,15 @@ class Transcription:
         raise NotImplementedError
 
     # -- using the NLP --------------------------------------------------------------------------------
+    @property
+    def signature(self) -> str:
+        """What identifies the NLP (the caches' keys): its f and g of (x, p), serialized once (about 10 ms for
+        Hermite-Simpson, N = 50)."""
+        if self._signature is None:
+            nlp = self.nlp
+            self._signature = ca.Function('nlp', [nlp['x'], nlp['p']], [nlp['f'], nlp['g']]).serialize()
+        return self._signature
+
     def parameters(self, x0, T, reference, weights=None) -> np.ndarray:
         """p for initial state x0 (nx,), horizon T [s] (ignored when free), reference (nr,) or (N+1, nr)
         and the cost weights (None: the OCP's current ``weights.values``)."""
