@@ -227,20 +227,21 @@ def _compile(what: str, generate, jit_options: dict, path: Path):
           f'solver; cached as {path})',
           file=sys.stderr, flush=True)
     threading.Thread(target=progress, daemon=True).start()
-    _COMPILING.acquire()
-    cwd = os.getcwd()
-    os.chdir(build)  # CasADi writes the generated C source to the working directory
     try:
-        generate('nlp.c')  # one name for every entry: ccache sees the same compile for the same source
-        library = Path(ca.Importer('nlp.c', 'shell', merge(jit_options, {
-            'directory': f'{build}{os.sep}', 'name': 'nlp', 'temp_suffix': False, 'cleanup': False})).library())
+        with _COMPILING:
+            cwd = os.getcwd()
+            os.chdir(build)  # CasADi writes the generated C source to the working directory
+            try:
+                generate('nlp.c')  # one name for every entry: ccache sees the same compile for the same source
+                library = Path(ca.Importer('nlp.c', 'shell', merge(jit_options, {
+                    'directory': f'{build}{os.sep}', 'name': 'nlp', 'temp_suffix': False, 'cleanup': False})).library())
+            finally:
+                os.chdir(cwd)
         library.with_suffix('.sha256').write_text(digest(library) + '\n')
         os.replace(library.with_suffix('.sha256'), path.with_suffix('.sha256'))
         os.replace(library, path)  # atomic: a concurrent reader sees the whole file or none
     finally:
         done.set()
-        os.chdir(cwd)
-        _COMPILING.release()
         shutil.rmtree(build, ignore_errors=True)
     print(f'[nmpc_ros] compiled {what} in {time.monotonic() - started:.1f} s', file=sys.stderr, flush=True)
 
