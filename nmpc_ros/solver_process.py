@@ -108,4 +108,4 @@ def _serve(function, sock, parent: int):
             conn.send((None, {'error': str(e)}))
             continue
         stats = call.stats()
-        conn.send(({k: np.array(v, float).squeeze() for k, v in res.items()}, {k: stats.get(k) for k in STATS}))
+        conn.send(({k: np.asarray(v, float).squeeze() for k, v in res.items()}, {k: stats.get(k) for k in STATS}))

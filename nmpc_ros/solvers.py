@@ -143,9 +143,10 @@ _COMPILING = threading.Lock()   # a compile changes the process's working direct
 
 
 def _split(opts: dict):
-    """(the compiler options: jit_options, the options the loaded solver is given: without jit, compiler,
-    jit_options and CODE_ONLY); refuses a compiler plugin other than 'shell' (the cache keeps the shared
-    library it writes) and the options the cache sets itself."""
+    """(the compiler options: jit_options; the options the code is generated with: without jit, compiler and
+    jit_options; the options the loaded solver is given: without CODE_ONLY too). Refuses a compiler plugin
+    other than 'shell' (the cache keeps the shared library it writes) and the options the cache sets
+    itself."""
     if opts.get('compiler', 'shell') != 'shell':
         raise ValueError(f"compiler: {opts['compiler']!r}: compiled solvers are cached as shared libraries, "
                          "which needs compiler: shell")
@@ -155,7 +156,8 @@ def _split(opts: dict):
         if taken:
             raise ValueError(f'{", ".join(taken)}: set by the cache of compiled solvers (solvers.cached), not '
                              'configurable')
-    return jit_options, {k: v for k, v in opts.items() if k not in JIT_OPTIONS + CODE_ONLY}
+    generating = {k: v for k, v in opts.items() if k not in JIT_OPTIONS}
+    return jit_options, generating, {k: v for k, v in generating.items() if k not in CODE_ONLY}
 
 
 def compiled(name: str, solver: str, nlp: dict, opts: dict, signature: str) -> ca.Function:
@@ -163,16 +165,16 @@ def compiled(name: str, solver: str, nlp: dict, opts: dict, signature: str) -> c
     shared library from the cache, or generated, compiled and cached now (see cached); the library
     holds the code only, the solver's own options are given when it is loaded. ``signature``: the NLP's
     (Transcription.signature)."""
-    jit_options, plain = _split(opts)
+    jit_options, generating, loading = _split(opts)
     return cached(name, signature, opts, f'{name} with {solver}', jit_options,
-                  lambda source: ca.nlpsol(name, solver, nlp, plain).generate_dependencies(source),
-                  lambda library: ca.nlpsol(name, solver, library, plain))
+                  lambda source: ca.nlpsol(name, solver, nlp, generating).generate_dependencies(source),
+                  lambda library: ca.nlpsol(name, solver, library, loading))
 
 
 def compiled_function(name: str, inputs: list, outputs: list, opts: dict) -> ca.Function:
     """The Function ``name`` of ``inputs`` -> ``outputs`` compiled as ``opts`` (jit, compiler, jit_options)
     say, cached like an nlpsol (see cached)."""
-    jit_options, _ = _split(opts)
+    jit_options = _split(opts)[0]
     function = ca.Function(name, inputs, outputs)
     return cached(name, function.serialize(), opts, name, jit_options, function.generate,
                   lambda library: ca.external(name, library))

@@ -41,7 +41,8 @@ class HermiteSimpson(Transcription):
 
     def _transcribe(self, h):
         N, m = self.N, self.ocp.model
-        interval, bounded = self._interval(), self.state_bound_rows()
+        bounded = self.state_bound_rows()
+        interval = self._interval(bounded)
         x, u = self.state(0.0), self.control(0.0)
         X, U, Xm, Um, costs = [x], [u], [], [], []
         f1 = None if self.stagewise else self.f(x, u)  # the separated form's f_k: interval k-1's f_{k+1}
@@ -77,13 +78,13 @@ class HermiteSimpson(Transcription):
         self.J += ca.sum1(ca.vertcat(*costs))
         return X, U, {'Xm': ca.horzcat(*Xm), 'Um': ca.horzcat(*Um)}
 
-    def _interval(self) -> ca.Function:
+    def _interval(self, bounded: np.ndarray) -> ca.Function:
         """One interval as an SX Function, built once and inlined at each interval (one call per interval:
         each CasADi operation written in Python costs some 20 µs, each call about the same).
         Separated form: (x_k, u_k, f_k, u_m, x_{k+1}, u_{k+1}, h, r_k[, weights], x_m) -> (f_{k+1},
         x_m - the interpolant at the midpoint, the Simpson defect (nx,), the interval's cost).
         Stage-wise form: (x_k, u_k, u_m, z_x, z_u, x_{k+1}, u_{k+1}, h, r_k[, weights]) -> ((x_{k+1}, u_{k+1})
-        - z, the interpolant x_m, its bounded components (state_bound_rows), the defect, the cost), with
+        - z, the interpolant x_m, its components ``bounded`` (state_bound_rows), the defect, the cost), with
         f_m evaluated at the interpolant and the defect written with z."""
         nx, nu = self.ocp.model.nx, self.ocp.model.nu
         x, u, f0, um, x1, u1, xm = (ca.SX.sym(n, size) for n, size in
@@ -100,7 +101,7 @@ class HermiteSimpson(Transcription):
         defect, cost = end_x - x - h / 6 * (f0 + 4 * fm + f1), h / 6 * (L[0] + 4 * L[1] + L[2])
         inputs = [x, u, um, z_x, z_u, x1, u1, h, r, *self._weights] if self.stagewise else \
             [x, u, f0, um, x1, u1, h, r, *self._weights, xm]
-        outputs = [ca.vertcat(x1 - z_x, u1 - z_u), interpolant, interpolant[self.state_bound_rows().tolist()],
+        outputs = [ca.vertcat(x1 - z_x, u1 - z_u), interpolant, interpolant[bounded.tolist()],
                    defect, cost] if self.stagewise else [f1, xm - interpolant, defect, cost]
         return ca.Function('hermite_simpson_interval', inputs, outputs)
 
