@@ -5,9 +5,12 @@ configured problem) R times, one at a time, and reports the median and p95 of th
 response, this process's clock), of the response's solve_time and of their difference: what a request
 costs beyond its solve (DDS both ways, the request's checks, the response's and the displayed trajectory's
 messages). The first request, sent once the node says it is ready (it builds the configured problem's
-solver at start-up) and the server has had SETTLE_S to discover this client, is reported apart. The floor
-is measured in the same run: a server that does no work and answers with a response of the same size,
-spun as planner_node is (bench/peers/plan_echo.py), called the same way.
+solver at start-up) and the server has had SETTLE_S to discover this client, is reported apart. The floors
+are measured in the same run: a server that does no work and answers with a response of the same size,
+spun as planner_node is (bench/peers/plan_echo.py), called the same way; once answering at once (back to
+back) and once per solver after sleeping as long as that solver's median solve, reported as its solve
+time (idle: both processes then sleep between a request and its answer, as with a real solve, and waking
+them is part of the round trip; that is the floor a solver's "over" compares with).
 
     python bench/planner_service.py [--requests R] [--solvers ipopt fatrop fatrop+jit]
 
@@ -90,6 +93,13 @@ def measure(variant: str, requests: int, executor, node) -> dict:
                       len(first.trajectory.points[0].effort))}
 
 
+def echo_floor(shape: tuple, wait: float, requests: int, executor, node) -> np.ndarray:
+    """Round trips [s] above the reported solve time of ``requests`` calls to plan_echo answering a
+    ``shape`` (points, joints, controls) response after sleeping ``wait`` s."""
+    echo = rate.QuietNode('plan_echo', [sys.executable, str(ECHO), *map(str, shape), repr(wait)])
+    return np.array([s - r.solve_time for r, s in timed(echo, requests, executor, node, 'ready')[1]])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--requests', type=int, default=20, help='timed requests per solver (after the first)')
@@ -104,16 +114,16 @@ def main():
     try:
         results = {s: measure(s, args.requests, executor, node) for s in args.solvers}
         shape = results[args.solvers[0]]['shape']   # (points, joints, controls) of the response
-        echo = rate.QuietNode('plan_echo', [sys.executable, str(ECHO), *map(str, shape)])
-        floors = np.array([s for _, s in timed(echo, args.requests, executor, node, 'ready')[1]])
+        floors = {wait: echo_floor(shape, wait, args.requests, executor, node)
+                  for wait in [0.0, *(float(np.median(r['solve'])) for r in results.values())]}
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     print(f'\n{"solver":10} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
           f'{"p95":>6} {"over p50":>9} {"p95":>6}  [ms]  cost, iterations')
-    floor = np.median(floors)
     for s, r in results.items():
+        idle = floors[float(np.median(r['solve']))]
         p = {k: (1e3 * np.median(r[k]), 1e3 * np.percentile(r[k], 95)) for k in ('trip', 'solve', 'over')}
         print(f'{s:10} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
               f'{p["solve"][0]:10.2f} {p["solve"][1]:6.2f} {p["over"][0]:9.2f} {p["over"][1]:6.2f}        '
@@ -121,10 +131,13 @@ def main():
         met = np.median(r['over']) <= TARGET_S
         print(f'         round trip above the solve, median: target <= {1e3 * TARGET_S:g} ms: '
               f'{"met" if met else "NOT met"}')
-        print(f'         above the floor (a server that does no work, the same response): '
-              f'{1e3 * (np.median(r["over"]) - floor):.2f} ms')
-    print(f'floor: round trip to {ECHO.name} (the same {shape[0]}-point response, no work): median '
-          f'{1e3 * floor:.2f} ms, p95 {1e3 * np.percentile(floors, 95):.2f} ms; it bounds the target from below')
+        print(f'         the idle floor ({ECHO.name} sleeping {1e3 * np.median(r["solve"]):.1f} ms, the same '
+              f'response): over median {1e3 * np.median(idle):.2f} ms, p95 {1e3 * np.percentile(idle, 95):.2f} ms; '
+              f'{s} is {1e3 * (np.median(r["over"]) - np.median(idle)):.2f} ms above it')
+    back = floors[0.0]
+    print(f'floor, back to back: round trip to {ECHO.name} (the same {shape[0]}-point response, no work): median '
+          f'{1e3 * np.median(back):.2f} ms, p95 {1e3 * np.percentile(back, 95):.2f} ms. The idle floors bound '
+          'the target from below')
     print(f'load average at the end {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
 
 
