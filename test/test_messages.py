@@ -4,7 +4,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectory
 
-from nmpc_ros.nodes.messages import TrajectoryWriter, time_msg, trajectory_arrays, trajectory_msg
+from nmpc_ros.nodes.messages import TrajectoryWriter, time_msg, trajectory_arrays, trajectory_msg, writer_for
 
 JOINTS = ['slider', 'hinge']
 
@@ -20,6 +20,17 @@ def test_a_rewritten_trajectory_serializes_as_one_built_afresh():
         assert msg == fresh and deserialize_message(serialize_message(msg), JointTrajectory) == fresh
         back = trajectory_arrays(msg)
         assert np.array_equal(back[1], x) and np.array_equal(back[2], u) and np.allclose(back[0], t, atol=1e-9)
+
+
+def test_writer_for_keeps_a_writer_of_the_same_sizes_and_replaces_one_of_others():
+    rng = np.random.default_rng(1)
+    writer = None
+    for points, nx, nu, kept in ((11, 4, 1, False), (11, 4, 1, True), (21, 4, 1, False), (21, 2, 1, False),
+                                 (21, 2, 2, False), (21, 2, 2, True)):
+        t, x, u = np.linspace(0.0, 1.0, points), rng.normal(size=(points, nx)), rng.normal(size=(points, nu))
+        previous, writer = writer, writer_for(writer, JOINTS, t, x, u)
+        assert (writer is previous) == kept
+        assert writer.write(t, x, u) == trajectory_msg(JOINTS, t, x, u)
 
 
 def test_a_trajectory_without_velocities_reads_back_positions_only():

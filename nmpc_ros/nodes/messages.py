@@ -42,6 +42,7 @@ class TrajectoryWriter:
     publish copies it."""
 
     def __init__(self, joint_names, points: int, velocities: bool, nu: int):
+        self.shape = (list(joint_names), points, velocities, nu)
         self.nq = len(joint_names)
         self.msg = JointTrajectory(joint_names=list(joint_names))
         self.msg.points = [JointTrajectoryPoint(positions=[0.0] * self.nq, velocities=[0.0] * (self.nq * velocities),
@@ -63,6 +64,13 @@ class TrajectoryWriter:
                 pt.time_from_start = duration_msg(float(ti))
             self._t = t.copy()
         return self.msg
+
+
+def writer_for(writer, joint_names, t, x, u) -> TrajectoryWriter:
+    """``writer`` (a TrajectoryWriter or None) if it writes (t, x, u) for ``joint_names`` (as
+    TrajectoryWriter.write takes them), else a new TrajectoryWriter that does."""
+    shape = (list(joint_names), len(t), x.shape[1] > len(joint_names), u.shape[1])
+    return writer if writer is not None and writer.shape == shape else TrajectoryWriter(*shape)
 
 
 def trajectory_arrays(msg):

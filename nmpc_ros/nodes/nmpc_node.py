@@ -56,7 +56,7 @@ from . import robot_io
 from .configured_node import DEPTH_1, ConfiguredNode
 from .dedicated import DedicatedSubscription, dedicated_clock
 from .markers import Markers
-from .messages import TrajectoryWriter, diagnostics, time_msg, trajectory_arrays
+from .messages import diagnostics, time_msg, trajectory_arrays, writer_for
 from .runner import main_for
 
 RCLError = rclpy_implementation.RCLError
@@ -462,9 +462,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         """The horizon (absolute t (N+1,), x, u) of the step on the state stamped ``stamp`` [s], and its markers."""
         t, x, u = prediction
         if self.pred_pub.get_subscription_count() > 0:
-            if self.pred_writer is None or len(self.pred_writer.msg.points) != len(t):
-                joints = self.model.joint_names
-                self.pred_writer = TrajectoryWriter(joints, len(t), x.shape[1] > len(joints), u.shape[1])
+            self.pred_writer = writer_for(self.pred_writer, self.model.joint_names, t, x, u)
             self.pred_pub.publish(self.pred_writer.write(t - t[0], x, u, stamp=time_msg(t[0])))
         if self.marker_pub.get_subscription_count() > 0:
             plan_x = self.loop.plan.x if self.loop.plan is not None else None

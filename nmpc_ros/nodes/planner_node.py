@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .. import planner
 from .configured_node import LATCHED, ConfiguredNode
-from .messages import diagnostics, trajectory_msg
+from .messages import diagnostics, trajectory_msg, writer_for
 from .runner import main_for
 
 SLOW_ENV = 'NMPC_ROS_TEST_SLOW_ITERATION_S'   # test only: seconds added to each iteration of an action's solve
@@ -55,6 +55,9 @@ class PlannerNode(ConfiguredNode):
         self.planner = planner.Planner(p)
         self.samples = p['trajectory_samples']
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
+        # its message, rewritten for each plan by the thread holding the lock (a publish copies it): 0.2 ms
+        # for the 201 points instead of 2.5 ms built afresh
+        self.display, self.display_lock = None, threading.Lock()
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.turns, self.turns_lock = deque(), threading.Lock()   # an Event per request: the solving one first
         self.reports = queue.SimpleQueue()   # (due time [s, monotonic], publish) in answer order; None: stop
@@ -152,7 +155,9 @@ class PlannerNode(ConfiguredNode):
         def publish():
             if plan.success:
                 published = tr.dense(self.samples) if self.samples > 0 else (tr.t, tr.x, tr.u)
-                self.traj_pub.publish(trajectory_msg(joints, *published, stamp=self.get_clock().now().to_msg()))
+                with self.display_lock:
+                    self.display = writer_for(self.display, joints, *published)
+                    self.traj_pub.publish(self.display.write(*published, stamp=self.get_clock().now().to_msg()))
             self._report('OK' if plan.success else 'ERROR', plan.message,
                          {'method': plan.method, 'knots': len(tr.t) - 1, 'horizon_s': f'{tr.T:.4f}', 'cost': tr.cost,
                           'solve_time_ms': f'{1e3 * tr.solve_time:.3f}', 'iterations': tr.iterations})
