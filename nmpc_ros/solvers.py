@@ -98,10 +98,16 @@ def cache_dir() -> Path:
     return Path(os.environ.get('NMPC_ROS_CACHE') or Path.home() / '.cache' / 'nmpc_ros')
 
 
+_FALLBACKS = {}   # a cache folder found unwritable -> this process's fallback for it
+
+
 def writable_cache_dir() -> Path:
-    """cache_dir() if this process can create files in it, else (with a warning on stderr) a private
-    fallback: ``<tmp>/nmpc_ros-cache-<uid>``, mode 0700, owned by this user."""
+    """cache_dir() if this process can create files in it, else (with a warning on stderr, once per process
+    and folder) a private fallback: ``<tmp>/nmpc_ros-cache-<uid>``, mode 0700, owned by this user, and the
+    same one for the rest of the process."""
     folder = cache_dir()
+    if folder in _FALLBACKS:
+        return _FALLBACKS[folder]
     try:
         folder.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=folder).close()
@@ -115,6 +121,7 @@ def writable_cache_dir() -> Path:
         fallback = Path(tempfile.mkdtemp(prefix='nmpc_ros-cache-'))  # someone else's: one of our own
     print(f'[nmpc_ros] warning: the JIT cache {folder} is not writable ({why}); using {fallback}',
           file=sys.stderr, flush=True)
+    _FALLBACKS[folder] = fallback
     return fallback
 
 

@@ -156,7 +156,8 @@ def test_a_damaged_cache_entry_is_rebuilt_not_loaded(tmp_path, monkeypatch, capf
 
 def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monkeypatch, capfd):
     """Issue 14: a cache folder that cannot be created or written (here under a regular file, which also
-    stops root) is replaced by <tmp>/nmpc_ros-cache-<uid> (mode 0700), with a warning naming both."""
+    stops root) is replaced by <tmp>/nmpc_ros-cache-<uid> (mode 0700), with a warning naming both, once: the
+    next solver of the process finds its library there."""
     blocker = tmp_path / 'a_file'
     blocker.write_text('')
     monkeypatch.setenv('NMPC_ROS_CACHE', str(blocker / 'cache'))
@@ -169,6 +170,9 @@ def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monke
     fallback = tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
     assert f'the JIT cache {blocker / "cache"} is not writable' in said and str(fallback) in said, said
     assert len(list(fallback.glob('*.so'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700
+    assert block_move_jit()().success
+    said = capfd.readouterr().err
+    assert 'not writable' not in said and 'compiling' not in said, said
 
 
 def test_a_jit_solver_of_an_expanded_nlp_loads_and_solves(tmp_path, monkeypatch):
