@@ -144,7 +144,10 @@ def test_push_moves_cart(ros, at_rest):
 
 @pytest.mark.parametrize('extra, problem', [(['-p', 'sim_node:publish_rate:=-1.0'], r'publish_rate: must be > 0'),
                                             (['-p', 'bogus_rate:=2.0'], r"unknown parameter 'bogus_rate'"),
-                                            (['-p', 'mjcf:=models/nosuch.xml'], r'mjcf: no such file .*nosuch\.xml')])
+                                            (['-p', 'mjcf:=models/nosuch.xml'], r'mjcf: no such file .*nosuch\.xml'),
+                                            # config/cartpole.yaml's sim_node entry (publish_rate: 100.0) wins
+                                            (['-p', 'publish_rate:=50.0'], r'-p publish_rate:=50.0 does not take '
+                                             r'effect: .* give it for this node: -p sim_node:publish_rate:=50.0')])
 def test_bad_parameter_exits_2_naming_it(extra, problem):
     result = run(node_argv('sim_node', CARTPOLE_YAML, None, *extra), timeout=30.0)
     assert result.returncode == 2, result.stdout + result.stderr

@@ -1,5 +1,9 @@
 """Declare a node's parameters from a ``config.Param`` schema and read them back validated."""
+import math
+import sys
+
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import get_parameter_value, parameter_value_to_python
 
 from ..config import ParameterError, validate
 
@@ -11,7 +15,8 @@ def load(node, schema) -> dict:
     """Typed values of ``schema`` for ``node`` (created with automatically_declare_parameters_from_overrides).
 
     Parameters the launch gave are already declared; the rest are declared here with their defaults and
-    descriptions so that ``ros2 param list/describe`` shows them. Raises ParameterError on any problem.
+    descriptions so that ``ros2 param list/describe`` shows them. Raises ParameterError on any problem,
+    also for a command line's ``-p name:=value`` that does not take effect (see shadowed).
     """
     for p in schema:
         if p.kind != 'dict' and p.default not in (None, []) and not node.has_parameter(p.name):
@@ -20,7 +25,45 @@ def load(node, schema) -> dict:
     values = {n: node.get_parameter(n).value for n in names}
     values = {n: (list(v) if hasattr(v, 'tolist') or isinstance(v, (list, tuple)) else v)
               for n, v in values.items() if v is not None}
+    bad = shadowed(node.get_name(), sys.argv, values)
+    if bad:
+        raise ParameterError('; '.join(bad))
     return validate(schema, values, ignore=ROS_OWN)
+
+
+def shadowed(node_name: str, argv, values: dict) -> list:
+    """Why each ``-p name:=value`` of ``argv`` for every node (no node prefix, or ``/**:``, ``*:``) did not
+    take effect in ``values`` (the node's parameters): in ROS 2 a params file's entry under the node's own
+    name wins over a rule for every node, wherever the two stand on the command line."""
+    reasons = []
+    for name, raw in wildcard_rules(argv).items():
+        if name in values and not _same(values[name], parameter_value_to_python(get_parameter_value(raw))):
+            reasons.append(f'-p {name}:={raw} does not take effect: a value for {node_name} itself ({name}: '
+                           f'{values[name]!r}, from a params file\'s {node_name} entry or a -p {node_name}:{name}) '
+                           f'wins over one given for every node; give it for this node: -p {node_name}:{name}:={raw}')
+    return reasons
+
+
+def wildcard_rules(argv) -> dict:
+    """{name: value as typed} of the ``-p``/``--param`` rules for every node in the --ros-args sections of
+    ``argv``."""
+    rules, ros, args = {}, False, iter(argv)
+    for arg in args:
+        if arg in ('--ros-args', '--'):
+            ros = arg == '--ros-args'
+        elif ros and arg in ('-p', '--param'):
+            target, assign, raw = next(args, '').partition(':=')
+            node, _, name = target.rpartition(':')
+            if assign and node in ('', '/**', '*'):
+                rules[name] = raw
+    return rules
+
+
+def _same(a, b) -> bool:
+    """a == b, with NaN equal to NaN (also in lists)."""
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(map(_same, a, b))
+    return a == b or all(isinstance(v, float) and math.isnan(v) for v in (a, b))
 
 
 __all__ = ['load', 'ParameterError']
