@@ -76,8 +76,11 @@ class Planner:
         tb = params['time_bounds']
         if tb and not (len(tb) == 2 and 0 < tb[0] < tb[1] < np.inf):
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
+        if params['max_knots'] < MIN_KNOTS:
+            raise ParameterError(f'max_knots: must be >= {MIN_KNOTS}, got {params["max_knots"]}')
         if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
-            raise ParameterError(f'knots: must be within [{MIN_KNOTS}, {params["max_knots"]}]')
+            raise ParameterError(f'knots: must be within [{MIN_KNOTS}, max_knots = {params["max_knots"]}], got '
+                                 f'{params["knots"]}')
         if params['free_final_time'] and not tb and params['method'] != flatness.METHOD:
             raise ParameterError('free_final_time needs time_bounds')
         ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now

@@ -128,6 +128,15 @@ def test_launch_refuses_bad_input_before_starting_anything(tmp_path, args, words
     assert '[sim_node]' not in r.stdout and 'Traceback' not in r.stderr
 
 
+def test_a_node_refusing_its_start_up_ends_the_launch_with_its_exit_code(tmp_path):
+    """A check only the node makes (knots against max_knots): the node exits 2, so does the launch."""
+    r = run(cli('launch', '--robot', 'cartpole', '--nodes', 'planner', '--set', 'planner_node.knots=1',
+                '--duration', 20), cwd=tmp_path, timeout=60.0)
+    assert r.returncode == 2 and 'knots: must be within [2, max_knots = 400], got 1' in r.stdout + r.stderr, \
+        r.stdout + r.stderr
+    assert 'planner_node died with exit code 2' in r.stderr and 'Traceback' not in r.stdout + r.stderr
+
+
 def test_prepare_builds_the_configured_solver_and_every_other_compiled_one(tmp_path):
     """config/cartpole.yaml: rti_split (configured) and fatrop (jit: true) both, codegen's cflags not a jit;
     a robot whose file has no other jit solver builds its configured one alone."""

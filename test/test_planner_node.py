@@ -140,6 +140,8 @@ def seconds_of(duration):
 
 @pytest.mark.parametrize('args, words', [
     (['--knots', 1], 'knots: 1 is out of range'),
+    (['--knots', -5], "knots: must be within [2, the planner's max_knots], got -5"),   # (the request's uint32)
+    (['--knots', 5000000000], "knots: must be within [2, the planner's max_knots], got 5000000000"),
     (['--horizon', -1], 'horizon: must be > 0'),
     (['--start', 1, 2], 'start: needs 4 values'),
     (['--robot', 'lander'], 'this planner plans for cartpole, not lander'),

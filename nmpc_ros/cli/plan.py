@@ -70,6 +70,10 @@ def run(args) -> int:
     if args.horizon is not None and not args.horizon > 0:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
         return 1
+    if args.service and args.knots is not None and not 0 <= args.knots < 2 ** 32:  # (the request's uint32)
+        print(f"invalid request: knots: must be within [{planner.MIN_KNOTS}, the planner's max_knots], got "
+              f'{args.knots}', file=sys.stderr)
+        return 1
     model = problems.model_of(cfg)
     if args.execute and args.start is None:  # a plan to follow starts where the robot is
         from . import service_call

@@ -111,7 +111,8 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None,
     """Run until ``duration`` s pass (0 = until ``stop`` is set, e.g. by Ctrl-C) or a node dies; then stop
     them all. With ``ready`` (a callable), the duration counts from when ready() first holds, waiting up
     to ``prepare_timeout`` s for it (e.g. a controller that compiles its solver before commanding).
-    Returns 0 if every node ran until asked to stop and exited cleanly, else 1.
+    Returns 0 if every node ran until asked to stop and exited cleanly; the exit code of the first node that
+    died, when it gave one (2: a refused start-up); else 1.
     """
     start_time, began = time.monotonic(), ready is None
     dead, timed_out = [], False
@@ -140,4 +141,5 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None,
     unclean = {n: c for n, c in codes.items() if c not in (0, -signal.SIGINT)}
     if unclean and not dead:
         print(f'[launch] unclean exit: {unclean}', file=sys.stderr)
-    return 1 if dead or unclean or timed_out else 0
+    given = [codes[p.name] for p in dead if codes[p.name] and codes[p.name] > 0]
+    return given[0] if given else 1 if dead or unclean or timed_out else 0
