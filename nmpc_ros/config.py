@@ -120,6 +120,14 @@ def one_of(*choices):
     return lambda v: None if v in choices else f'must be one of {", ".join(choices)}'
 
 
+def sections(*names):
+    """A group's check: each entry's first name component (``<section>.<option>``) is one of ``names``."""
+    def check(group: dict):
+        unknown = sorted({k.split('.')[0] for k in group} - set(names))
+        return f'no section {", ".join(unknown)} (sections: {", ".join(names)})' if unknown else None
+    return check
+
+
 def _coerce(kind: str, value):
     """Value converted to ``kind``, or raise TypeError."""
     if kind == 'float':
@@ -168,6 +176,9 @@ def validate(schema, values: dict, ignore=()) -> dict:
                 errors.append(f'{p.name}: a group; give its entries as {p.name}.<name> (got {values[p.name]!r})')
             out[p.name] = dict(p.default or {})
             out[p.name].update({k[len(p.name) + 1:]: v for k, v in values.items() if k.startswith(p.name + '.')})
+            problem = p.check(out[p.name]) if p.check else None
+            if problem:
+                errors.append(f'{p.name}: {problem}')
             continue
         if p.name not in values and p.default is None:
             errors.append(f'{p.name}: required ({p.doc})')

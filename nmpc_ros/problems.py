@@ -2,7 +2,7 @@
 import numpy as np
 
 from . import models
-from .config import Param, ParameterError, one_of, positive, resolve, unflatten
+from .config import Param, ParameterError, one_of, positive, resolve, sections, unflatten
 from .integrators import INTEGRATORS
 from .ocp import OCP, Weights, quadratic_cost, quadratic_terminal
 from .solvers import SOLVERS
@@ -23,7 +23,7 @@ PROBLEM_SCHEMA = MODEL_SCHEMA + [
     Param('Qf', 'floats', [], 'diagonal terminal state weight ([] = no terminal cost)'),
     Param('solver', 'str', 'ipopt', 'NLP solver: ' + ', '.join(SOLVERS), one_of(*SOLVERS)),
     Param('solver_options', 'dict', {}, 'solver_options.<solver>.<option>: CasADi nlpsol options used with that '
-          'solver, e.g. solver_options.ipopt.ipopt.max_iter'),
+          'solver, e.g. solver_options.ipopt.ipopt.max_iter', sections(*SOLVERS)),
     Param('integrator', 'str', 'rk4', 'shooting integrator: ' + ', '.join(INTEGRATORS), one_of(*INTEGRATORS)),
     Param('integrator_steps', 'int', 1, 'integrator steps per shooting interval', positive),
     Param('radau_degree', 'int', 3, 'collocation degree of the radau method', positive),

@@ -113,6 +113,7 @@ def test_launch_fails_when_a_node_dies(spawn, tmp_path):
     (['--set', 'sim_node.publish_rate=abc'], "sim_node: invalid parameters: publish_rate: must be a number, got 'abc'"),
     (['--set', 'nmpc_node.rate=-1'], 'nmpc_node: invalid parameters: rate: must be > 0'),
     (['--set', 'simnode.publish_rate=50'], 'no node named simnode'),
+    (['--set', 'planner_node.solver_options.ipoptt.max_iter=5'], 'solver_options: no section ipoptt'),
     (['--params', '/nonexistent.yaml'], '--params: no such file /nonexistent.yaml'),
     (['--duration', '-1'], '--duration must be >= 0'),
     (['--set', 'nmpc_ros_launch.watch=[elbow]'], "watch: no state named 'elbow'"),

@@ -40,3 +40,15 @@ def test_solver_options_take_effect_nested_or_flat_and_a_bare_group_is_refused()
     with pytest.raises(config.ParameterError, match='solver_options: a group; give its entries as solver_options.<name>'):
         config.validate(NMPC_SCHEMA, {**config.node_values(config.robot_file('cartpole'), 'nmpc_node'),
                                       'solver_options': 'jit'})
+
+
+def test_a_solver_options_section_of_no_solver_is_refused_by_name():
+    """A misspelled solver's section (solver_options.ipoptt.*) would never be read: refused, naming the
+    sections each node has (the controller's include its own solvers')."""
+    from nmpc_ros.control import settings
+    with pytest.raises(config.ParameterError, match=r'solver_options: no section ipoptt \(sections: ipopt, fatrop, '
+                                                    r'sqpmethod\)'):
+        planner.configured('cartpole', **{'solver_options.ipoptt.max_iter': 5})
+    with pytest.raises(config.ParameterError, match=r'no section rti_splitt \(sections: .*rti_split, ilqr, codegen\)'):
+        settings.configured('cartpole', **{'solver_options.rti_splitt.x': 1})
+    assert settings.configured('cartpole', **{'solver_options.ilqr.iterations': 2})['solver_options']['ilqr.iterations'] == 2

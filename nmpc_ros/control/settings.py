@@ -3,7 +3,7 @@ checks that need the robot model (sizes, names)."""
 import numpy as np
 
 from .. import config, problems
-from ..config import Param, ParameterError, non_negative, one_of, positive
+from ..config import Param, ParameterError, non_negative, one_of, positive, sections
 from ..priority import NICE, REALTIME
 from ..solvers import SOLVERS
 from ..transcription import METHODS
@@ -15,11 +15,16 @@ ITERATION_LIMITS = {'fatrop': ('fatrop.max_iter',), 'ipopt': ('ipopt.max_iter',)
 
 MODES = ('setpoint', 'track', 'tvlqr', 'open_loop', 'lqr_tree', 'vhc')
 
-SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name != 'solver'] + [
-    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(SOLVERS + ('rti', 'rti_split', 'ilqr', 'codegen')) +
+CONTROLLER_SOLVERS = SOLVERS + ('rti', 'rti_split', 'ilqr', 'codegen')
+
+SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name not in ('solver', 'solver_options')] + [
+    Param('solver', 'str', 'fatrop', 'NMPC solver: ' + ', '.join(CONTROLLER_SOLVERS) +
           ' (rti: one SQP step per period; rti_split: that step prepared before the state comes, control/rti.py; '
           'ilqr: control/ilqr_mpc.py; codegen: the rti step compiled from generated C, nmpc_ros/codegen)',
-          one_of(*SOLVERS, 'rti', 'rti_split', 'ilqr', 'codegen')),
+          one_of(*CONTROLLER_SOLVERS)),
+    Param('solver_options', 'dict', {}, 'solver_options.<solver>.<option>: the options used with that solver '
+          '(CasADi nlpsol options; rti, rti_split: control/rti.py; ilqr: control/ilqr_mpc.py; codegen: '
+          'codegen/library.py)', sections(*CONTROLLER_SOLVERS)),
     Param('mode', 'str', 'setpoint', ' | '.join(MODES), one_of(*MODES)),
     Param('rate', 'float', 50.0, 'control rate [Hz]', positive),
     Param('horizon_steps', 'int', 40, 'NMPC horizon N [intervals]', positive),
