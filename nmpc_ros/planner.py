@@ -133,6 +133,19 @@ class Planner:
             self._solvers[key] = solver
         return self._solvers[key]
 
+    def check_options(self):
+        """ParameterError if the configured solver refuses its solver_options: its solver for the defaults'
+        problem is built (kept for prepare; not a JIT one that is not in the cache: that is checked when the
+        first request compiles it). Every other problem with the defaults is left to prepare."""
+        p = self.p
+        if p['method'] == flatness.METHOD or p['method'] in ddp.METHODS:
+            return
+        try:
+            self.solver_for(p['method'], p['knots'], p['free_final_time'], compile=False)
+        except ValueError as e:
+            if str(e).startswith('solver_options.'):
+                raise ParameterError(f'invalid parameters: {e}') from None
+
     def prepare(self) -> str:
         """Build the solver that a request with every field left to its default uses, and solve that request
         once, so that the first such request solves as fast as the later ones (a fatrop child process is

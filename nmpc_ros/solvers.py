@@ -19,6 +19,7 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -64,6 +65,21 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
     if callback is not None:
         opts['iteration_callback'] = callback
     return ca.nlpsol(name, solver, transcription.nlp, opts)
+
+
+OPTION_ERRORS = ('Unknown option', 'No such IPOPT option', 'Illegal type for', 'type mismatch')
+
+
+def refused_option(error: RuntimeError):
+    """What CasADi's ``error`` says about a solver option it refused (without source locations, with its closest
+    suggestion), or None when the error is about something else."""
+    lines = [re.sub(r'^\.\.\./\S+:\d+: ', '', line).strip() for line in str(error).splitlines()]
+    if not any(pattern in line for line in lines for pattern in OPTION_ERRORS):
+        return None
+    closest = next((m.group(1) for line in lines if (m := re.match(r'> "([^"]+)"', line))), None)
+    said = [re.sub(r'^Assertion ".*" failed: ?', '', line) for line in lines
+            if line and not line.startswith(('Error calling', 'Did you mean', '> ', 'Use print_options'))]
+    return ' '.join(filter(None, said)) + (f' (did you mean {closest}?)' if closest else '')
 
 
 def available(transcription, solver: str = 'ipopt', options: dict = None) -> bool:
@@ -266,7 +282,13 @@ class OCPSolver:
         nlp = transcription.nlp
         self.progress = Progress(f'{transcription.name}_progress', nlp['x'].numel(), nlp['g'].numel()) \
             if progress else None
-        self.solver = build(transcription, solver, options, self.progress)
+        try:
+            self.solver = build(transcription, solver, options, self.progress)
+        except RuntimeError as e:
+            reason = refused_option(e)
+            if reason is None:
+                raise
+            raise ValueError(f'solver_options.{solver}: {reason}') from None
         self._named = None   # NamedCall of self.solver (replaced by a SolverProcess or a C step elsewhere)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,

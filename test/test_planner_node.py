@@ -134,6 +134,15 @@ def test_fatrop_plans_in_a_bounded_child_of_the_node(ros, solve_timeout, answer)
             assert p.proc.poll() is None
 
 
+def test_solver_options_the_solver_refuses_are_refused_at_start_up():
+    """CasADi's refusal, without its source locations, with its closest suggestion; exit code 2."""
+    for option, words in (('ipopt.ipopt.max_itr', 'solver_options.ipopt: No such IPOPT option: max_itr'),
+                          ('ipopt.jitt', 'solver_options.ipopt: Unknown option: jitt (did you mean jit?)')):
+        r = run(node_argv('planner_node', CARTPOLE_YAML, {f'planner_node:solver_options.{option}': 'true'}),
+                timeout=60.0)
+        assert r.returncode == 2 and words in r.stderr and 'Traceback' not in r.stderr, r.stderr
+
+
 def seconds_of(duration):
     return duration.sec + duration.nanosec * 1e-9
 

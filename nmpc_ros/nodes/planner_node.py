@@ -53,6 +53,7 @@ class PlannerNode(ConfiguredNode):
         super().__init__('planner_node', planner.SCHEMA)
         p = self.p
         self.planner = planner.Planner(p)
+        self.planner.check_options()   # refused options: a bad parameter, exit code 2
         self.samples = p['trajectory_samples']
         self.traj_pub = self.create_publisher(JointTrajectory, '~/trajectory', LATCHED)
         # its message, rewritten for each plan by the thread holding the lock (a publish copies it): 0.2 ms
