@@ -85,7 +85,7 @@ def through_node(runs: int) -> dict:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=3, help='closed loops per controller (>= 3 for medians)')
     args = ap.parse_args()
     start = time.perf_counter()

@@ -81,7 +81,7 @@ def measure(node, readers: int, publishes: int) -> tuple:
 def main():
     if sys.argv[1:2] == ['--reader']:
         return reader(sys.argv[2])
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--readers', type=int, nargs='+', default=[1, 2])
     ap.add_argument('--publishes', type=int, default=1000)
     args = ap.parse_args()

@@ -72,7 +72,7 @@ def slope(ns, ms) -> float:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--steps', type=int, default=40)
     ap.add_argument('--horizons', type=int, nargs='+', default=[10, 20, 40, 80, 160, 200])
     ap.add_argument('--solvers', nargs='+', default=list(SOLVERS), choices=SOLVERS)

@@ -97,7 +97,7 @@ def multicast_groups() -> list:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=30.0, help='seconds of closed loop to record')
     ap.add_argument('--one-host', action='store_true', help='every node on the simulator\'s side (no link crossed)')
     args = ap.parse_args()

@@ -223,7 +223,7 @@ def print_table(rows: list):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--robots', type=int, nargs='+', default=[1, 2, 4, 8], help='the K to try, in order')
     ap.add_argument('--duration', type=float, default=15.0, help='seconds of closed loop per robot')
     ap.add_argument('--json', type=Path, help='also write the rows as JSON')

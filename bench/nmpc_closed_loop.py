@@ -227,7 +227,7 @@ def load() -> str:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=3, help='closed loops per controller (>= 1), pooled')
     ap.add_argument('--dompc-lterm', choices=('interval', 'integrand'), default='interval',
                     help="do-mpc's lterm: dt·L (default; the same problem) or L (unscaled)")

@@ -357,7 +357,7 @@ def load() -> str:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=30.0, help='seconds of closed loop to record')
     ap.add_argument('--runs', type=int, default=1, help='closed loops, each with freshly started nodes')
     ap.add_argument('--params-file', type=Path, default=ROOT / 'config' / 'cartpole.yaml')

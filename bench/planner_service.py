@@ -101,7 +101,7 @@ def echo_floor(shape: tuple, wait: float, requests: int, executor, node) -> np.n
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--requests', type=int, default=20, help='timed requests per solver (after the first)')
     ap.add_argument('--solvers', nargs='+', default=['ipopt', 'fatrop', 'fatrop+jit'], choices=list(VARIANTS))
     args = ap.parse_args()

@@ -185,7 +185,7 @@ def print_ratios(rows: list, ours: dict):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--repeats', type=int, default=7, help='solver calls per median (>= 5)')
     ap.add_argument('--methods', nargs='+', default=list(transcription.METHODS), choices=list(transcription.METHODS),
                     help='methods to run (default: all)')

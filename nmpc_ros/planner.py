@@ -9,6 +9,7 @@ import numpy as np
 
 from . import config, ddp, flatness, problems, solvers, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
+from .control.settings import outside_bounds
 from .ddp import planning as ddp_planning
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
 from .solver_process import SolveAbandoned, SolverProcess
@@ -84,6 +85,7 @@ class Planner:
         if params['free_final_time'] and not tb and params['method'] != flatness.METHOD:
             raise ParameterError('free_final_time needs time_bounds')
         ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
+        self.x_bounds = ocp.x_lb, ocp.x_ub
         self._solvers = {}
         self.flat = None
         if self.model.name in flatness.FLAT_MODELS:
@@ -92,10 +94,11 @@ class Planner:
             except ValueError as e:
                 raise ParameterError(str(e)) from e
         elif params['path'] or params['waypoints']:
-            raise ParameterError(f'path, waypoints: only for method {flatness.METHOD}, which {self.model.name} '
-                                 f'has not (flat: {", ".join(flatness.FLAT_MODELS)})')
+            raise ParameterError(f'path, waypoints: only for method {flatness.METHOD}, which {params["robot"]} '
+                                 f'has not (flat robots: {", ".join(flatness.FLAT_ROBOTS)})')
         if params['method'] == flatness.METHOD and self.flat is None:
-            raise ParameterError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)})')
+            raise ParameterError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_ROBOTS)}), '
+                                 f'not {params["robot"]}')
 
     def _state(self, name, values, nan_ok, error):
         v = np.asarray(values, dtype=float).reshape(-1)
@@ -197,6 +200,11 @@ class Planner:
             flat_horizon = 0.0 if free_final_time or (configured_time and routed) else horizon
             return self._flat_plan(start, goal, flat_horizon, knots, dense_samples)
         goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
+        if method not in ddp.METHODS:  # (hard bounds in every transcription: such a plan cannot exist)
+            for name, v in (('start', start), ('goal', goal)):
+                why = outside_bounds(self.model, np.where(np.isnan(v), self.x_bounds[0], v), *self.x_bounds)
+                if why:
+                    raise PlanRequestError(f'{name}: {why}')
         free = p['free_final_time'] and configured_time if free_final_time is None else bool(free_final_time)
         if free and not p['time_bounds']:
             raise PlanRequestError(f'free_final_time: {p["robot"]} has no time_bounds configured; give a fixed '
@@ -224,8 +232,8 @@ class Planner:
     def _flat_plan(self, start, goal, horizon, knots, dense_samples) -> Plan:
         """A plan by differential flatness (no NLP); horizon 0: see FlatPlanner.plan."""
         if self.flat is None:
-            raise PlanRequestError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_MODELS)}), '
-                                   f'not {self.model.name}')
+            raise PlanRequestError(f'method: {flatness.METHOD} needs a flat robot ({", ".join(flatness.FLAT_ROBOTS)}), '
+                                   f'not {self.p["robot"]}')
         try:
             traj, ok, message = self.flat.plan(start, goal, horizon, knots)
         except flatness.RouteError as e:

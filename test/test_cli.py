@@ -175,6 +175,13 @@ def test_the_cli_reads_the_config_folder_it_is_given(tmp_path):
     assert len(json.loads(out.read_text())['t']) == 21
 
 
+@pytest.mark.parametrize('option', ['--json', '--plot'])
+def test_plan_refuses_an_output_in_no_folder_before_it_solves(tmp_path, option):
+    r = run(cli('plan', '--robot', 'cartpole', option, tmp_path / 'nosuch' / 'out'), timeout=60.0)
+    assert r.returncode == 1 and f'invalid option: {option}: no folder {tmp_path / "nosuch"}' in r.stderr, r.stderr
+    assert 'cost' not in r.stdout, r.stdout
+
+
 def test_video_is_refused_before_anything_starts_when_rendering_cannot_work(tmp_path):
     """Issue 7.8: a renderer that cannot start (here: GLFW without a display) is found before the run."""
     env = {k: v for k, v in os.environ.items() if k != 'DISPLAY'}

@@ -39,3 +39,11 @@ def test_a_trajectory_without_velocities_reads_back_positions_only():
     assert [len(p.velocities) for p in msg.points] == [0, 0]
     back_t, back_x, back_u = trajectory_arrays(msg)
     assert np.array_equal(back_x, x) and np.array_equal(back_u, u) and np.array_equal(back_t, t)
+
+
+def test_echo_prints_a_byte_field_as_its_number():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from nmpc_ros.cli.echo import format_message
+    msg = DiagnosticArray(status=[DiagnosticStatus(level=DiagnosticStatus.WARN, name='x')])
+    assert '- level: 1\n  name: x' in format_message(msg)

@@ -187,3 +187,19 @@ def test_a_jit_compiler_the_cache_cannot_take_is_refused_at_start_up_and_per_req
     with pytest.raises(planner.PlanRequestError, match='needs compiler: shell'):
         pl.plan()
     assert not list(tmp_path.glob('*.so'))
+
+
+def test_the_flatness_refusal_names_the_flat_robots_by_their_config_names():
+    with pytest.raises(planner.PlanRequestError, match=r'needs a flat robot \(quadrotor, diffdrive\), not cartpole'):
+        planner.Planner(planner.configured('cartpole')).plan(method='flatness')
+
+
+def test_a_start_or_goal_outside_the_hard_state_bounds_is_refused_naming_the_component():
+    """config/cartpole.yaml bounds the cart to |x| <= 2 m: no plan can start or end beyond (a NaN goal
+    component stays free)."""
+    pl = planner.Planner(planner.configured('cartpole'))
+    with pytest.raises(planner.PlanRequestError, match=r'start: outside the state bounds .*slider 1e\+300 not in \[-2, 2\]'):
+        pl.plan(start=[1e300, 0.0, 0.0, 0.0])
+    with pytest.raises(planner.PlanRequestError, match=r'goal: outside the state bounds .*slider 3 not in \[-2, 2\]'):
+        pl.plan(goal=[3.0, np.pi, 0.0, 0.0])
+    assert pl.plan(goal=[np.nan, np.pi, 0.0, 0.0]).success

@@ -72,6 +72,6 @@ def to_plain(msg):
         return {f: to_plain(getattr(msg, f)) for f in msg.get_fields_and_field_types()}
     if isinstance(msg, (list, tuple)) or hasattr(msg, 'tolist'):
         return [to_plain(v) for v in (msg.tolist() if hasattr(msg, 'tolist') else msg)]
-    if isinstance(msg, bytes):
-        return list(msg)
+    if isinstance(msg, bytes):  # a byte field (rclpy: bytes of length 1, e.g. DiagnosticStatus.level) is a number
+        return msg[0] if len(msg) == 1 else list(msg)
     return msg

@@ -5,6 +5,7 @@ two give the same answer to the same command line. A plan is an answer, not a co
 ``--execute`` is it handed to the running controller (nmpc_node's ~/plan topic).
 """
 import json
+import os
 import sys
 
 import numpy as np
@@ -67,6 +68,11 @@ def run(args) -> int:
     if not args.timeout > 0:
         print(f'invalid option: --timeout: must be > 0 s, got {args.timeout}', file=sys.stderr)
         return 1
+    for option, path in (('--json', args.json), ('--plot', args.plot)):  # before the solve, not after it
+        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+            print(f'invalid option: {option}: no folder {os.path.dirname(os.path.abspath(path))} for {path}',
+                  file=sys.stderr)
+            return 1
     if args.horizon is not None and not args.horizon > 0:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
         return 1

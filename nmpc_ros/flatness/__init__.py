@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from .. import models
 from ..config import Param, one_of, positive
 from ..trajectory import Trajectory
 from . import route
@@ -20,6 +21,8 @@ from .unicycle import UnicyclePath
 
 METHOD = 'flatness'
 FLAT_MODELS = ('unicycle', 'quadrotor')
+# the robots (config/<robot>.yaml) whose model is one of FLAT_MODELS: diffdrive (a unicycle), quadrotor
+FLAT_ROBOTS = tuple(r for r, make in models.FROM_MJCF.items() if make.__module__.rsplit('.', 1)[-1] in FLAT_MODELS)
 SCALE_STEP = 1.05   # the quadrotor's time-scale search: factors SCALE_STEP^k
 NOMINAL_DURATION = 20.0   # [s] a named path's duration before a free-time request scales it to the limits
 
