@@ -222,6 +222,8 @@ class Planner:
         except SolveAbandoned as e:
             return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
                         False, f'{p["solver"]}: {e}')
+        except ValueError as e:  # options its first solve refused (fatrop's own), as solver_for's build would
+            raise PlanRequestError(str(e)) from e
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '

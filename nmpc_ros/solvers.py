@@ -14,6 +14,7 @@ in milliseconds. Each entry has its SHA-256 beside it
 without one) is rebuilt, never loaded. A cache folder that cannot be written is replaced, with a warning,
 by a private folder of this user's under the temporary directory.
 """
+import contextlib
 import copy
 import fcntl
 import hashlib
@@ -67,13 +68,26 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
     return ca.nlpsol(name, solver, transcription.nlp, opts)
 
 
-OPTION_ERRORS = ('Unknown option', 'No such IPOPT option', 'Illegal type for', 'type mismatch')
+OPTION_ERRORS = ('Unknown option', 'No such IPOPT option', 'Illegal type for', 'type mismatch', 'option not supported')
+
+
+@contextlib.contextmanager
+def options_checked(solver: str):
+    """CasADi's refusal of one of ``solver``'s options, raised as ValueError('solver_options.<solver>: ...')."""
+    try:
+        yield
+    except RuntimeError as e:
+        reason = refused_option(e)
+        if reason is None:
+            raise
+        raise ValueError(f'solver_options.{solver}: {reason}') from None
 
 
 def refused_option(error: RuntimeError):
     """What CasADi's ``error`` says about a solver option it refused (without source locations, with its closest
     suggestion), or None when the error is about something else."""
-    lines = [re.sub(r'^\.\.\./\S+:\d+: ', '', line).strip() for line in str(error).splitlines()]
+    lines = [re.sub(r'\.\.\./\S+:\d+: ', '', line).strip().removeprefix('the solver raised: ')  # (a SolverProcess's)
+             for line in str(error).splitlines()]
     if not any(pattern in line for line in lines for pattern in OPTION_ERRORS):
         return None
     closest = next((m.group(1) for line in lines if (m := re.match(r'> "([^"]+)"', line))), None)
@@ -282,13 +296,9 @@ class OCPSolver:
         nlp = transcription.nlp
         self.progress = Progress(f'{transcription.name}_progress', nlp['x'].numel(), nlp['g'].numel()) \
             if progress else None
-        try:
+        self.backend = solver
+        with options_checked(solver):
             self.solver = build(transcription, solver, options, self.progress)
-        except RuntimeError as e:
-            reason = refused_option(e)
-            if reason is None:
-                raise
-            raise ValueError(f'solver_options.{solver}: {reason}') from None
         self._named = None   # NamedCall of self.solver (replaced by a SolverProcess or a C step elsewhere)
 
     def solve(self, x0, T=None, goal_lb=None, goal_ub=None, reference=None, guess=None, warm=None,
@@ -321,7 +331,8 @@ class OCPSolver:
             raise ValueError('this solver was built without progress reports')
         call = self._call()
         start = time.perf_counter()
-        sol = call(**args)
+        with options_checked(self.backend):  # (fatrop checks its own options when it first solves)
+            sol = call(**args)
         elapsed = time.perf_counter() - start
         stats = call.stats()
         w = np.array(sol['x']).ravel()

@@ -122,6 +122,10 @@ def test_bad_parameters_are_refused_at_start_up():
                                                    'nmpc_node:solver_options.ipopt.ipopt.max_itr': 5}), timeout=60.0)
     assert r.returncode == 2 and 'solver_options.ipopt: No such IPOPT option: max_itr' in r.stderr + r.stdout
     assert 'Traceback' not in r.stderr + r.stdout, r.stderr + r.stdout
+    r = run(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:solver': 'fatrop', 'nmpc_node:solver_options.fatrop.jit': 'false',
+                                                   'nmpc_node:solver_options.fatrop.fatrop.max_itr': 5}), timeout=60.0)
+    assert r.returncode == 2 and 'solver_options.fatrop: Fatrop option not supported: max_itr' in r.stderr + r.stdout
+    assert 'Traceback' not in r.stderr + r.stdout, r.stderr + r.stdout
 
 
 def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller):

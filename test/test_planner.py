@@ -203,3 +203,9 @@ def test_a_start_or_goal_outside_the_hard_state_bounds_is_refused_naming_the_com
     with pytest.raises(planner.PlanRequestError, match=r'goal: outside the state bounds .*slider 3 not in \[-2, 2\]'):
         pl.plan(goal=[3.0, np.pi, 0.0, 0.0])
     assert pl.plan(goal=[np.nan, np.pi, 0.0, 0.0]).success
+
+
+def test_an_option_fatrop_refuses_at_its_first_solve_is_refused_by_name():
+    pl = planner.Planner(planner.configured('cartpole', solver='fatrop', **{'solver_options.fatrop.fatrop.max_itr': 5}))
+    with pytest.raises(planner.PlanRequestError, match=r'^solver_options.fatrop: Fatrop option not supported: max_itr$'):
+        pl.plan()
