@@ -145,9 +145,10 @@ class Planner:
             return
         try:
             self.solver_for(p['method'], p['knots'], p['free_final_time'], compile=False)
-        except ValueError as e:
-            if str(e).startswith('solver_options.'):
-                raise ParameterError(f'invalid parameters: {e}') from None
+        except solvers.SolverOptionError as e:
+            raise ParameterError(f'invalid parameters: {e}') from None
+        except ValueError:
+            pass
 
     def prepare(self) -> str:
         """Build the solver that a request with every field left to its default uses, and solve that request
@@ -200,17 +201,18 @@ class Planner:
             flat_horizon = 0.0 if free_final_time or (configured_time and routed) else horizon
             return self._flat_plan(start, goal, flat_horizon, knots, dense_samples)
         goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
-        if method not in ddp.METHODS:  # (hard bounds in every transcription: such a plan cannot exist)
-            for name, v in (('start', start), ('goal', goal)):
-                why = outside_bounds(self.model, np.where(np.isnan(v), self.x_bounds[0], v), *self.x_bounds)
-                if why:
-                    raise PlanRequestError(f'{name}: {why}')
+        # (a transcription bounds x(T) hard: such a plan cannot exist; x(0) is given, not bounded)
+        why = outside_bounds(self.model, np.where(np.isnan(goal), self.x_bounds[0], goal), *self.x_bounds)
+        if why and method not in ddp.METHODS:
+            raise PlanRequestError(f'goal: {why}')
         free = p['free_final_time'] and configured_time if free_final_time is None else bool(free_final_time)
         if free and not p['time_bounds']:
             raise PlanRequestError(f'free_final_time: {p["robot"]} has no time_bounds configured; give a fixed '
                                    f'horizon instead (default {p["horizon"]} s)')
         try:
             solver = self.solver_for(method, knots, free)
+        except solvers.SolverOptionError:   # the configuration's fault, not the request's
+            raise
         except ValueError as e:
             raise PlanRequestError(str(e)) from e
         T_guess = float(np.mean(p['time_bounds'])) if free else horizon
@@ -222,8 +224,6 @@ class Planner:
         except SolveAbandoned as e:
             return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
                         False, f'{p["solver"]}: {e}')
-        except ValueError as e:  # options its first solve refused (fatrop's own), as solver_for's build would
-            raise PlanRequestError(str(e)) from e
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '

@@ -71,16 +71,20 @@ def build(transcription, solver: str = 'ipopt', options: dict = None, callback=N
 OPTION_ERRORS = ('Unknown option', 'No such IPOPT option', 'Illegal type for', 'type mismatch', 'option not supported')
 
 
+class SolverOptionError(ValueError):
+    """A solver option CasADi or the solver refused: 'solver_options.<solver>: <its reason>'."""
+
+
 @contextlib.contextmanager
 def options_checked(solver: str):
-    """CasADi's refusal of one of ``solver``'s options, raised as ValueError('solver_options.<solver>: ...')."""
+    """CasADi's refusal of one of ``solver``'s options, raised as SolverOptionError."""
     try:
         yield
     except RuntimeError as e:
         reason = refused_option(e)
         if reason is None:
             raise
-        raise ValueError(f'solver_options.{solver}: {reason}') from None
+        raise SolverOptionError(f'solver_options.{solver}: {reason}') from None
 
 
 def refused_option(error: RuntimeError):

@@ -14,8 +14,8 @@ def test_the_rules_for_every_node_are_read_from_each_ros_args_section():
 
 def test_a_rule_is_named_only_when_the_value_in_effect_differs():
     argv = ['--ros-args', '-p', 'knots:=20', '-p', 'horizon:=2', '-p', 'goal:=[1.0, .nan]', '-p', 'solver:=ipopt',
-            '-p', 'unknown_here:=1']
-    values = {'knots': 50, 'horizon': 2.0, 'goal': [1.0, math.nan], 'solver': 'ipopt'}
+            '-p', 'unknown_here:=1', '-p', 'tol:=1e-8']   # (1e-8: a double to rcl, a string to PyYAML)
+    values = {'knots': 50, 'horizon': 2.0, 'goal': [1.0, math.nan], 'solver': 'ipopt', 'tol': 1e-8}
     reasons = shadowed('planner_node', argv, values)
     assert len(reasons) == 1 and reasons[0].startswith('-p knots:=20 does not take effect: a value for '
                                                        'planner_node itself (knots: 50')

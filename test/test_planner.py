@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from cases import cartpole_planner, planner_for  # noqa: F401 (fixture)
-from nmpc_ros import config, planner, transcription
+from nmpc_ros import config, planner, solvers, transcription
 
 
 def test_cartpole_swing_up_hermite_simpson(cartpole_planner):
@@ -194,18 +194,17 @@ def test_the_flatness_refusal_names_the_flat_robots_by_their_config_names():
         planner.Planner(planner.configured('cartpole')).plan(method='flatness')
 
 
-def test_a_start_or_goal_outside_the_hard_state_bounds_is_refused_naming_the_component():
-    """config/cartpole.yaml bounds the cart to |x| <= 2 m: no plan can start or end beyond (a NaN goal
-    component stays free)."""
+def test_a_goal_outside_the_hard_state_bounds_is_refused_naming_the_component_a_start_is_not():
+    """config/cartpole.yaml bounds the cart to |x| <= 2 m: no plan can end beyond (a NaN goal component stays
+    free). x(0) is given, not bounded: a measured state just outside (after a push) is planned from."""
     pl = planner.Planner(planner.configured('cartpole'))
-    with pytest.raises(planner.PlanRequestError, match=r'start: outside the state bounds .*slider 1e\+300 not in \[-2, 2\]'):
-        pl.plan(start=[1e300, 0.0, 0.0, 0.0])
     with pytest.raises(planner.PlanRequestError, match=r'goal: outside the state bounds .*slider 3 not in \[-2, 2\]'):
         pl.plan(goal=[3.0, np.pi, 0.0, 0.0])
     assert pl.plan(goal=[np.nan, np.pi, 0.0, 0.0]).success
+    assert pl.plan(start=[2.01, 0.0, -1.0, 0.0]).success   # (moving back in before the first knot)
 
 
 def test_an_option_fatrop_refuses_at_its_first_solve_is_refused_by_name():
     pl = planner.Planner(planner.configured('cartpole', solver='fatrop', **{'solver_options.fatrop.fatrop.max_itr': 5}))
-    with pytest.raises(planner.PlanRequestError, match=r'^solver_options.fatrop: Fatrop option not supported: max_itr$'):
+    with pytest.raises(solvers.SolverOptionError, match=r'^solver_options.fatrop: Fatrop option not supported: max_itr$'):
         pl.plan()

@@ -25,23 +25,41 @@ def load(node, schema) -> dict:
     values = {n: node.get_parameter(n).value for n in names}
     values = {n: (list(v) if hasattr(v, 'tolist') or isinstance(v, (list, tuple)) else v)
               for n, v in values.items() if v is not None}
-    bad = shadowed(node.get_name(), sys.argv, values)
+    ns = node.get_namespace()
+    bad = shadowed(node.get_name() if ns == '/' else node.get_fully_qualified_name(), sys.argv, values)
+    try:
+        checked = validate(schema, values, ignore=ROS_OWN)
+    except ParameterError as e:   # (every problem at once)
+        raise ParameterError('; '.join([str(e), *bad])) from None
     if bad:
-        raise ParameterError('; '.join(bad))
-    return validate(schema, values, ignore=ROS_OWN)
+        raise ParameterError('invalid parameters: ' + '; '.join(bad))
+    return checked
 
 
 def shadowed(node_name: str, argv, values: dict) -> list:
     """Why each ``-p name:=value`` of ``argv`` for every node (no node prefix, or ``/**:``, ``*:``) did not
     take effect in ``values`` (the node's parameters): in ROS 2 a params file's entry under the node's own
-    name wins over a rule for every node, wherever the two stand on the command line."""
+    name wins over a rule for every node, wherever the two stand on the command line. ``node_name``: as a
+    rule for this node names it (its fully qualified name in a namespace)."""
     reasons = []
     for name, raw in wildcard_rules(argv).items():
-        if name in values and not _same(values[name], parameter_value_to_python(get_parameter_value(raw))):
+        if name in values and not _same(values[name], typed(raw)):
             reasons.append(f'-p {name}:={raw} does not take effect: a value for {node_name} itself ({name}: '
-                           f'{values[name]!r}, from a params file\'s {node_name} entry or a -p {node_name}:{name}) '
-                           f'wins over one given for every node; give it for this node: -p {node_name}:{name}:={raw}')
+                           f'{values[name]!r}, from a params file or a -p {node_name}:{name}) wins over one given '
+                           f'for every node; give it for this node: -p {node_name}:{name}:={raw}')
     return reasons
+
+
+def typed(raw: str):
+    """A -p rule's value as the node gets it: YAML, as rclpy reads it, and a number in exponent form (1e-8,
+    which rcl reads as a double and PyYAML's YAML 1.1 as a string)."""
+    value = parameter_value_to_python(get_parameter_value(raw))
+    if isinstance(value, str):
+        try:
+            return float(raw)
+        except ValueError:
+            pass
+    return value
 
 
 def wildcard_rules(argv) -> dict:

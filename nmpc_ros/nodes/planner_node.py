@@ -33,7 +33,7 @@ from rclpy.action import ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from trajectory_msgs.msg import JointTrajectory
 
-from .. import planner
+from .. import planner, solvers
 from .configured_node import LATCHED, ConfiguredNode
 from .messages import diagnostics, trajectory_msg, writer_for
 from .runner import main_for
@@ -84,7 +84,7 @@ class PlannerNode(ConfiguredNode):
             with self._turn():
                 built = self.planner.prepare()
         except ValueError as e:
-            if str(e).startswith('solver_options.'):  # (those check_options cannot see: a solve's)
+            if isinstance(e, solvers.SolverOptionError):  # (those check_options cannot see: a solve's)
                 self.get_logger().error(f'{e}: every request with {self.p["solver"]} is refused until it is fixed')
             else:
                 self.get_logger().warn(f'the configured defaults cannot be planned ({e}); requests that change '
@@ -146,6 +146,8 @@ class PlannerNode(ConfiguredNode):
             return self._refuse(res, str(e))
         except planner.PlanRequestError as e:
             return self._refuse(res, f'invalid request: {e}')
+        except solvers.SolverOptionError as e:   # the node's configuration, not the request
+            return self._refuse(res, f'configuration error: {e}')
         except Exception as e:  # a solver crash must not take the node down
             self.get_logger().error(traceback.format_exc())
             return self._refuse(res, f'solver error: {e}')
