@@ -114,8 +114,9 @@ def main():
     try:
         results = {s: measure(s, args.requests, executor, node) for s in args.solvers}
         shape = results[args.solvers[0]]['shape']   # (points, joints, controls) of the response
-        floors = {wait: echo_floor(shape, wait, args.requests, executor, node)
-                  for wait in [0.0, *(float(np.median(r['solve'])) for r in results.values())]}
+        back = echo_floor(shape, 0.0, args.requests, executor, node)
+        idle = {s: echo_floor(shape, float(np.median(r['solve'])), args.requests, executor, node)
+                for s, r in results.items()}
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -123,7 +124,6 @@ def main():
     print(f'\n{"solver":10} {"first trip":>10} {"(solve)":>8} {"trip p50":>9} {"p95":>6} {"solve p50":>10} '
           f'{"p95":>6} {"over p50":>9} {"p95":>6}  [ms]  cost, iterations')
     for s, r in results.items():
-        idle = floors[float(np.median(r['solve']))]
         p = {k: (1e3 * np.median(r[k]), 1e3 * np.percentile(r[k], 95)) for k in ('trip', 'solve', 'over')}
         print(f'{s:10} {1e3 * r["first"][0]:10.1f} {1e3 * r["first"][1]:8.1f} {p["trip"][0]:9.2f} {p["trip"][1]:6.2f} '
               f'{p["solve"][0]:10.2f} {p["solve"][1]:6.2f} {p["over"][0]:9.2f} {p["over"][1]:6.2f}        '
@@ -132,9 +132,8 @@ def main():
         print(f'         round trip above the solve, median: target <= {1e3 * TARGET_S:g} ms: '
               f'{"met" if met else "NOT met"}')
         print(f'         the idle floor ({ECHO.name} sleeping {1e3 * np.median(r["solve"]):.1f} ms, the same '
-              f'response): over median {1e3 * np.median(idle):.2f} ms, p95 {1e3 * np.percentile(idle, 95):.2f} ms; '
-              f'{s} is {1e3 * (np.median(r["over"]) - np.median(idle)):.2f} ms above it')
-    back = floors[0.0]
+              f'response): over median {1e3 * np.median(idle[s]):.2f} ms, p95 {1e3 * np.percentile(idle[s], 95):.2f} '
+              f'ms; {s} is {1e3 * (np.median(r["over"]) - np.median(idle[s])):.2f} ms above it')
     print(f'floor, back to back: round trip to {ECHO.name} (the same {shape[0]}-point response, no work): median '
           f'{1e3 * np.median(back):.2f} ms, p95 {1e3 * np.percentile(back, 95):.2f} ms. The idle floors bound '
           'the target from below')

@@ -9,7 +9,6 @@ import numpy as np
 
 from . import config, ddp, flatness, problems, solvers, transcription
 from .config import Param, ParameterError, non_negative, one_of, positive
-from .control.settings import outside_bounds
 from .ddp import planning as ddp_planning
 from .progress import SOLVERS as SOLVERS_WITH_PROGRESS
 from .solver_process import SolveAbandoned, SolverProcess
@@ -202,7 +201,7 @@ class Planner:
             return self._flat_plan(start, goal, flat_horizon, knots, dense_samples)
         goal = self.goal if goal is None or len(goal) == 0 else self._state('goal', goal, True, PlanRequestError)
         # (a transcription bounds x(T) hard: such a plan cannot exist; x(0) is given, not bounded)
-        why = outside_bounds(self.model, np.where(np.isnan(goal), self.x_bounds[0], goal), *self.x_bounds)
+        why = problems.outside_bounds(self.model, np.where(np.isnan(goal), self.x_bounds[0], goal), *self.x_bounds)
         if why and method not in ddp.METHODS:
             raise PlanRequestError(f'goal: {why}')
         free = p['free_final_time'] and configured_time if free_final_time is None else bool(free_final_time)

@@ -67,6 +67,13 @@ def build_ocp(model, p: dict, terminal_constraint: bool, free_time: bool = False
                state_bound_penalty=state_bound_penalty)
 
 
+def outside_bounds(model, x, lb, ub) -> str:
+    """Why the state x (nx,) lies outside the bounds [lb, ub] (a controller cannot hold it, a plan cannot end there), or ''."""
+    bad = [f'{n} {v:.4g} not in [{lo:.4g}, {hi:.4g}]' for n, v, lo, hi in zip(model.state_names, x, lb, ub)
+           if not lo <= v <= hi]
+    return ('outside the state bounds (state_lower/state_upper): ' + ', '.join(bad)) if bad else ''
+
+
 def solver_options(p: dict) -> dict:
     """The nested CasADi options the ``solver_options.<solver>.*`` group gives the configured solver."""
     return unflatten(p.get('solver_options', {})).get(p['solver'], {})

@@ -69,9 +69,9 @@ def run(args) -> int:
         print(f'invalid option: --timeout: must be > 0 s, got {args.timeout}', file=sys.stderr)
         return 1
     for option, path in (('--json', args.json), ('--plot', args.plot)):  # before the solve, not after it
-        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
-            print(f'invalid option: {option}: no folder {os.path.dirname(os.path.abspath(path))} for {path}',
-                  file=sys.stderr)
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not os.path.isdir(folder):
+            print(f'invalid option: {option}: no folder {folder} for {path}', file=sys.stderr)
             return 1
     if args.horizon is not None and not args.horizon > 0:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)

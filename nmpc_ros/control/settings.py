@@ -102,14 +102,7 @@ def resolve(model, p: dict) -> dict:
     out['x_lb'], out['x_ub'] = ocp.x_lb, ocp.x_ub
     out['safe_command'] = np.clip(problems.vector(p, 'safe_command', model.nu, 0.0), ocp.u_lb, ocp.u_ub)
     if out['setpoint'] is not None:
-        problem = outside_bounds(model, out['setpoint'], ocp.x_lb, ocp.x_ub)
+        problem = problems.outside_bounds(model, out['setpoint'], ocp.x_lb, ocp.x_ub)
         if problem:
             raise ParameterError(f'setpoint: {problem}')
     return out
-
-
-def outside_bounds(model, x, lb, ub) -> str:
-    """Why the state x (nx,) lies outside the bounds [lb, ub] (a controller cannot hold it), or ''."""
-    bad = [f'{n} {v:.4g} not in [{lo:.4g}, {hi:.4g}]' for n, v, lo, hi in zip(model.state_names, x, lb, ub)
-           if not lo <= v <= hi]
-    return ('outside the state bounds (state_lower/state_upper): ' + ', '.join(bad)) if bad else ''

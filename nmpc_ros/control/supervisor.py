@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import problems
 from . import settings
 from .lqr import equilibrium_control
 from .ilqr_mpc import ILQRMPC
@@ -106,7 +107,7 @@ class ControlLoop:
         x_ref = np.asarray(x_ref, float).reshape(-1)
         if x_ref.size != self.model.nx or not np.all(np.isfinite(x_ref)):
             raise ValueError(f'a setpoint needs {self.model.nx} finite values ({", ".join(self.model.state_names)})')
-        problem = settings.outside_bounds(self.model, x_ref, self.v['x_lb'], self.v['x_ub'])
+        problem = problems.outside_bounds(self.model, x_ref, self.v['x_lb'], self.v['x_ub'])
         if problem:
             raise ValueError(problem)
         self.setpoint = Setpoint(x_ref, self.setpoint.u_ref)

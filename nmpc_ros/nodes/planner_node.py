@@ -83,12 +83,12 @@ class PlannerNode(ConfiguredNode):
         try:
             with self._turn():
                 built = self.planner.prepare()
+        except solvers.SolverOptionError as e:  # (those check_options cannot see: a solve's)
+            self.get_logger().error(f'{e}: every request with {self.p["solver"]} is refused until it is fixed')
+            return
         except ValueError as e:
-            if isinstance(e, solvers.SolverOptionError):  # (those check_options cannot see: a solve's)
-                self.get_logger().error(f'{e}: every request with {self.p["solver"]} is refused until it is fixed')
-            else:
-                self.get_logger().warn(f'the configured defaults cannot be planned ({e}); requests that change '
-                                       'them still can')
+            self.get_logger().warn(f'the configured defaults cannot be planned ({e}); requests that change '
+                                   'them still can')
             return
         except Exception:  # the request that needs it gets the same error as its answer
             self.get_logger().error(f'building the defaults\' solver failed:\n{traceback.format_exc()}')
