@@ -113,6 +113,17 @@ def test_track_mode_without_a_planner_holds_safe_and_says_why(ros, controller):
     assert np.all(np.array(cmds) == 0.0)
 
 
+def test_min_subscribers_holds_the_safe_command_and_says_why_in_the_log(ros, controller):
+    proc = controller(min_subscribers=2)   # the test's subscription is one
+    tipped = [joint_state(['slider', 'hinge'], [0.0, np.pi - 0.3], [0.0, 0.0]) for _ in range(400)]
+    cmds, _ = drive(ros, tipped, 1.0)
+    assert cmds and np.all(np.array(cmds) == 0.0)
+    proc.wait_for_output(r'holding: /effort_controller/commands has 1 of the 2 subscribers it waits for')
+    with ros.record(Float64MultiArray, COMMANDS):   # the second
+        cmds, _ = drive(ros, tipped, 1.0)
+    assert np.max(np.abs(cmds)) > 1.0
+
+
 def test_bad_parameters_are_refused_at_start_up():
     r = run(node_argv('nmpc_node', CARTPOLE_YAML, {'nmpc_node:rate': -1.0}), timeout=60.0)
     assert r.returncode == 2 and 'rate: must be > 0' in r.stderr + r.stdout

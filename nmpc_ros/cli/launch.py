@@ -10,6 +10,7 @@ that several launches run side by side in one ROS domain.
 """
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from .lifecycle import Activation
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
 STARTUP_S = 30.0
 PREPARE_S = 600.0   # longest wait for the controller's first command (a first JIT compile takes ~30 s)
+WAITING_NOTE_S = 30.0   # while that wait lasts, the controller's status is printed this often [s]
 LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: what "settled" (or "landed") means for the robot
 SUMMARY_SCHEMA = [
     config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
@@ -220,7 +222,13 @@ def run(args) -> int:
             managed = recorder and str(settings['nmpc_node']['autostart']).lower() == 'false'
             activation = Activation(recorder.node, f'{ns}/nmpc_node') if managed else None
 
+            next_note = [time.monotonic() + WAITING_NOTE_S]
+
             def on_tick():
+                if recorder and not recorder.acting and time.monotonic() >= next_note[0]:
+                    next_note[0] += WAITING_NOTE_S
+                    print(f'[launch] no command from the controller yet; its status: {recorder.status()}',
+                          file=sys.stderr, flush=True)
                 if activation:
                     activation.step()
                     if activation.failed:

@@ -84,6 +84,13 @@ class Recorder:
         """Ask the simulator to restart from its initial state (its ~/reset), without waiting."""
         self.reset_client.call_async(Trigger.Request())
 
+    def status(self) -> str:
+        """The controller's latest control status on /diagnostics: its message, after 'WARN: ' or 'ERROR: '."""
+        if not self.reports:
+            return 'none on /diagnostics yet'
+        level, message, _ = self.reports[-1]
+        return {1: 'WARN: ', 2: 'ERROR: '}.get(level, '') + message
+
     @staticmethod
     def wait_for(condition, timeout: float, give_up) -> bool:
         """Wait until ``condition()`` holds (True), or ``timeout`` s pass or ``give_up()`` holds (False)."""

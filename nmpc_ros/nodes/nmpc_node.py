@@ -420,7 +420,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         cmd = self.loop.step(stamp, x, now - received, now)
         if holding:  # keep the solution warm, but command nothing yet
             cmd.u, cmd.level, cmd.prediction = self.loop.safe.copy(), 'WAIT', None
-            cmd.message = (f'holding: {self.command_topic} has fewer than {self.p["min_subscribers"]} subscribers'
+            cmd.message = (f'holding: {self.command_topic} has {self.cmd_pub.get_subscription_count()} of the '
+                           f'{self.p["min_subscribers"]} subscribers it waits for (min_subscribers)'
                            if self.active else 'inactive (lifecycle): the safe command until activated')
         else:
             waiting_plan = self.loop.needs_plan and self.loop.plan is None
@@ -448,7 +449,9 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             if self.grid.is_due(stamp):   # (nor does one on a newer state not yet due)
                 self.grid.stepped(stamp)
             self.last_step_stamp = stamp
-        if cmd.level != 'OK' and cmd.level != self.last_level:
+        # a new level, or a new reason to wait (e.g. holding after the activation)
+        if cmd.level != 'OK' and (cmd.level != self.last_level or
+                                  cmd.level == 'WAIT' and cmd.message != self.last_message):
             self._publish_diag(cmd.level, cmd.message, {})
             if cmd.level == 'WAIT':  # (rclpy ties a severity to each logging call site)
                 self.get_logger().info(cmd.message)
