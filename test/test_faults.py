@@ -138,6 +138,17 @@ def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ro
     assert planner.proc.poll() is None
 
 
+def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
+    """plan --service whose goal waits behind a slow solve says so after 5 s instead of printing nothing."""
+    planner = spawn(node_argv('planner_node', CARTPOLE_YAML), env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='1.0'))
+    planner.wait_for_output('ready: ', timeout=30.0)
+    first = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
+    first.wait_for_output('iteration 0', timeout=30.0)
+    second = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
+    second.wait_for_output('the planner took the goal 5 s ago and has reported no iteration yet', timeout=30.0)
+    assert 'iteration 0' not in second.output and second.proc.poll() is None, second.output
+
+
 def test_simulator_killed_and_restarted(ros, spawn):
     """sim_node killed (-9) while the controller swings the pole up: /clock stops, the watchdog commands
     0 N with ERROR; a new sim_node (from the hanging start) is swung up and balanced again."""

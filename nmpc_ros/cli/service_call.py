@@ -11,6 +11,7 @@ from ..nodes.messages import status_name, trajectory_arrays, trajectory_msg
 from .graph import cli_session, spin_for
 
 GOAL_RESEND_S = 5.0   # [s] a goal neither accepted nor refused by then is sent again
+QUIET_NOTE_S = 5.0    # [s] an accepted goal with no iteration reported by then is said to be waited for
 
 
 def plan(name: str, request: dict, dense_samples: int, wait: float, listener=None, timeout: float = 600.0) -> dict:
@@ -36,8 +37,13 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
             start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon'] or 0.0),
             free_final_time=bool(request['free_final_time']), knots=request['knots'], method=request['method'],
             dense_samples=dense_samples, robot=request['robot'] or '')
-        f = (lambda m: listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
-                                m.feedback.elapsed)) if listener else None
+        heard = []
+
+        def f(m):
+            heard.append(m.feedback.iteration)
+            if listener:
+                listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
+                         m.feedback.elapsed)
         deadline = (time.monotonic() + timeout, f'no answer from {name} within {timeout:g} s (--timeout)')
         sent = client.send_goal_async(goal, feedback_callback=f)
         while not until_done(node, client, sent, name, deadline, GOAL_RESEND_S):
@@ -45,6 +51,10 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
                   file=sys.stderr)
             sent = client.send_goal_async(goal, feedback_callback=f)
         result = sent.result().get_result_async()
+        if not until_done(node, client, result, name, deadline, QUIET_NOTE_S) and not heard:
+            print(f'[nmpc_ros] the planner took the goal {QUIET_NOTE_S:g} s ago and has reported no iteration yet '
+                  '(it may be compiling a solver, ~30 s, or solving goals ahead of this one: its log says which); '
+                  'waiting', file=sys.stderr, flush=True)
         until_done(node, client, result, name, deadline)
         res = result.result().result
     out = {'success': res.success, 'message': res.message, 'cost': res.cost, 'solve_time_s': res.solve_time,
