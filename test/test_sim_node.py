@@ -147,11 +147,16 @@ def test_push_moves_cart(ros, at_rest):
                                             (['-p', 'mjcf:=models/nosuch.xml'], r'mjcf: no such file .*nosuch\.xml'),
                                             # config/cartpole.yaml's sim_node entry (publish_rate: 100.0) wins
                                             (['-p', 'publish_rate:=50.0'], r'-p publish_rate:=50.0 does not take '
-                                             r'effect: .* give it for this node: -p sim_node:publish_rate:=50.0')])
+                                             r'effect: .* give it for this node: -p sim_node:publish_rate:=50.0'),
+                                            # a rule rcl cannot parse (every node's runner): no traceback
+                                            (['-p', 'publish_rate=50.0'], r"\[FATAL\] invalid ROS arguments: Couldn't "
+                                             r"parse parameter override rule: '-p publish_rate=50.0'.* \(a parameter "
+                                             r"is -p name:=value")])
 def test_bad_parameter_exits_2_naming_it(extra, problem):
     result = run(node_argv('sim_node', CARTPOLE_YAML, None, *extra), timeout=30.0)
     assert result.returncode == 2, result.stdout + result.stderr
     assert re.search(problem, result.stderr), result.stderr
+    assert 'Traceback' not in result.stderr and '.c:' not in result.stderr, result.stderr
 
 
 def test_sigint_stops_node_cleanly(ros):

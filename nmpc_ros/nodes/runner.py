@@ -13,6 +13,7 @@ node, context) and exits with code 1. A node still being built (its constructor,
 while its ``building`` is true) is not cut short: the main thread stops it once that returns.
 """
 import os
+import re
 import signal
 import sys
 import threading
@@ -33,13 +34,17 @@ def run(make_node, args=None, threads: int = 1) -> int:
 
     threads > 1 spins a MultiThreadedExecutor (for nodes whose long callbacks must not block the rest;
     give those callbacks a reentrant group: a blocked mutually exclusive one makes that executor spin hot).
-    A ValueError (ParameterError included) or FileNotFoundError while building the node is a refused
-    start-up: its message goes to stderr and the exit code is 2. A callback that raises while the node
+    --ros-args that rcl cannot parse, or a ValueError (ParameterError included) or FileNotFoundError while
+    building the node, is a refused start-up: its message goes to stderr and the exit code is 2. A callback that raises while the node
     runs (ours, or rclpy's, e.g. an invalid lifecycle transition) is logged as ERROR; the node runs on.
     """
     stop, finishing, built = threading.Event(), threading.Event(), []
     dds.apply(os.environ)  # loopback-only DDS unless the user chose otherwise (nmpc_ros.dds)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as e:   # rcl's refusal of the --ros-args (RCLError): said without its C source lines
+        print(f'[FATAL] invalid ROS arguments: {rcl_reason(e)}', file=sys.stderr, flush=True)
+        return 2
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     wake_read, wake_write = os.pipe()
@@ -75,6 +80,15 @@ def run(make_node, args=None, threads: int = 1) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def rcl_reason(error: RuntimeError) -> str:
+    """rcl's message without its source locations (', at /project/src/rcl/arguments.c:352'), with the form a
+    parameter rule takes when it is one that rcl could not parse."""
+    reason = re.sub(r', at \S+:\d+', '', str(error)).removeprefix('failed to initialize rcl: ')
+    if 'parameter override rule' in reason:
+        reason += ' (a parameter is -p name:=value, or -p node_name:name:=value for one node; the value is YAML)'
+    return reason
 
 
 def _drain(executor):
