@@ -4,6 +4,7 @@ import json
 import os
 import shutil
 import py_compile
+import re
 import sys
 import time
 from importlib import metadata
@@ -13,6 +14,7 @@ import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
+from nmpc_ros.cli.main import parser
 from rosproc import CARTPOLE_YAML, REPO, alive, cli, node_argv, run, running
 
 LAUNCH_FILE = REPO / 'launch' / 'nmpc_ros.launch.py'
@@ -46,6 +48,25 @@ class TestWithSimNode:
         result = run(cli('echo', '/no_such_topic', '--once', '--wait', 1.0), timeout=30.0)
         assert result.returncode == 1
         assert 'no publisher on /no_such_topic' in result.stderr
+        started = time.monotonic()   # --timeout bounds the wait for a publisher too
+        result = run(cli('echo', '/no_such_topic', '--once', '--timeout', 1.0), timeout=30.0)
+        assert result.returncode == 1 and 'no publisher on /no_such_topic after 1 s' in result.stderr
+        assert time.monotonic() - started < 8.0   # (the default --wait is 10 s)
+
+    def test_echo_says_how_many_messages_came_within_its_timeout(self):
+        result = run(cli('echo', '/joint_states', '--count', 100000, '--timeout', 2.0), timeout=30.0)
+        assert result.returncode == 1 and re.search(r'\d+ of 100000 messages on /joint_states within --timeout 2 '
+                                                     r's', result.stderr), result.stderr
+
+    @pytest.mark.parametrize('args, problem', [(['echo', '/x', '--count', '-1'], 'argument --count: must be >= 0'),
+                                               (['echo', '/x', '--wait', '-5'], 'argument --wait: must be a finite'),
+                                               (['echo', '/x', '--timeout', 'nan'], 'argument --timeout: must be'),
+                                               (['topics', '--wait', 'abc'], "argument --wait: not a number: 'abc'"),
+                                               (['plan', '--service', '--wait', '-1'], 'argument --wait: must be')])
+    def test_a_number_out_of_range_is_refused(self, args, problem, capsys):
+        with pytest.raises(SystemExit) as exit:   # (argparse's refusal, before anything runs)
+            parser().parse_args(args)
+        assert exit.value.code == 2 and problem in capsys.readouterr().err
 
     def test_topics_lists_names_and_types(self):
         result = run(cli('topics', '--wait', 5.0), timeout=30.0)

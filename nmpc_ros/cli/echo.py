@@ -1,5 +1,6 @@
 """``nmpc-ros echo TOPIC``: print messages of any type as YAML (like ``ros2 topic echo``)."""
 import sys
+import time
 
 import yaml
 
@@ -21,9 +22,11 @@ def run(args) -> int:
 
 
 def _echo(node, args, limit: int) -> int:
-    type_name = topic_type(node, args.topic, args.wait)
+    end = time.monotonic() + (args.timeout or float('inf'))
+    wait = min(args.wait, args.timeout or float('inf'))
+    type_name = topic_type(node, args.topic, wait)
     if type_name is None:
-        print(f'no publisher on {args.topic} after {args.wait} s', file=sys.stderr)
+        print(f'no publisher on {args.topic} after {wait:g} s', file=sys.stderr)
         return 1
     received = []
 
@@ -34,6 +37,9 @@ def _echo(node, args, limit: int) -> int:
         print(format_message(msg) + '\n---', flush=True)
 
     node.create_subscription(message_class(type_name), args.topic, on_message, matching_qos(node, args.topic))
-    spin_for(node, args.timeout if args.timeout > 0 else float('inf'),
-             lambda: bool(limit) and len(received) >= limit)
-    return 0 if not limit or len(received) >= limit else 1
+    spin_for(node, end - time.monotonic(), lambda: bool(limit) and len(received) >= limit)
+    if limit and len(received) < limit:
+        print(f'{len(received)} of {limit} messages on {args.topic} within --timeout {args.timeout:g} s',
+              file=sys.stderr)
+        return 1
+    return 0

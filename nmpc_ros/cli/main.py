@@ -15,6 +15,7 @@ dds.apply(os.environ)  # loopback-only DDS for this process and the nodes it sta
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 
 from . import codegen, echo, launch, lqr_tree, plan, prepare, roa, topics
+from .arguments import count, seconds
 
 
 def parser() -> argparse.ArgumentParser:
@@ -22,15 +23,16 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest='command', required=True)
 
     t = sub.add_parser('topics', help='list topics and their types')
-    t.add_argument('--wait', type=float, default=2.0, help='discovery time [s] (default 2)')
+    t.add_argument('--wait', type=seconds, default=2.0, help='discovery time [s] (default 2)')
     t.set_defaults(run=topics.run)
 
     e = sub.add_parser('echo', help='print the messages arriving on a topic')
     e.add_argument('topic')
     e.add_argument('--once', action='store_true', help='print one message and exit')
-    e.add_argument('--count', type=int, default=0, help='print N messages and exit (0 = until Ctrl-C)')
-    e.add_argument('--wait', type=float, default=10.0, help='how long to wait for a publisher [s]')
-    e.add_argument('--timeout', type=float, default=0.0, help='give up after this long [s] (0 = never)')
+    e.add_argument('--count', type=count, default=0, help='print N messages and exit (0 = until Ctrl-C)')
+    e.add_argument('--wait', type=seconds, default=10.0, help='how long to wait for a publisher [s]')
+    e.add_argument('--timeout', type=seconds, default=0.0,
+                   help='give up after this long [s], the wait for a publisher included (0 = never)')
     e.set_defaults(run=echo.run)
 
     launch.add_parser(sub)

@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import planner, problems
 from ..plotting import plot_trajectory
+from .arguments import seconds
 
 DENSE_PLOT = 400
 JSON_KEYS = ('success', 'method', 'robot', 't', 'x', 'u', 'cost', 'solve_time_s', 'iterations')
@@ -33,10 +34,10 @@ def add_parser(sub):
     p.add_argument('--service', action='store_true', help='ask the running planner node instead of solving here')
     p.add_argument('--service-name', default='/planner_node/plan_trajectory',
                    help='with --service: the planner\'s action (the service\'s twin) to ask; it reports progress')
-    p.add_argument('--wait', type=float, default=10.0, help='with --service: how long to wait for it [s]')
+    p.add_argument('--wait', type=seconds, default=10.0, help='with --service: how long to wait for it [s]')
     p.add_argument('--timeout', type=float, default=600.0,
                    help='with --service: give up when no answer comes within this long [s] (default 600)')
-    p.add_argument('--progress', type=float, default=1.0, metavar='SECONDS',
+    p.add_argument('--progress', type=seconds, default=1.0, metavar='SECONDS',
                    help='print the solver\'s iterations of a solve running longer than this (default 1 s)')
     p.add_argument('--execute', metavar='CONTROLLER', nargs='?', const='/nmpc_node',
                    help='plan from the robot\'s current state (unless --start) and hand a successful plan to the '
