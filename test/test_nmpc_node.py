@@ -3,6 +3,7 @@ DDS, through ``nmpc-ros launch``), and the faults the controller must survive.""
 import itertools
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -381,6 +382,7 @@ def test_setpoint_swing_up_holds_under_cpu_load(ros, spawn, tmp_path, record_pro
     assert '[ERROR]' not in launch.output, launch.output
 
 
+@pytest.mark.slow   # (a compile: ~30 s)
 def test_launch_waits_for_a_controller_that_is_still_compiling(ros, tmp_path):
     """Issue 7.5: a new problem (an empty solver cache) is compiled with progress on the output, and
     --duration counts from the first command, so the run is not cut short while the solver compiles."""
@@ -406,6 +408,17 @@ def lifecycle(ros, transition=None):
                        ChangeState.Request(transition=Transition(id=transition)), timeout=120.0)
         assert res.success
     return ros.call(GetState, '/nmpc_node/get_state', timeout=30.0, resend=1.0).current_state.label
+
+
+def test_a_launch_beside_another_controller_of_the_same_name_stops_and_says_so(ros, spawn, tmp_path):
+    """A second launch in one ROS domain (e.g. make run twice) meets the first one's active /nmpc_node: it
+    does not drive that node's lifecycle, and it names the clash instead of 'refused to configure'."""
+    other = spawn(node_argv('nmpc_node', CARTPOLE_YAML))
+    ros.messages(Float64MultiArray, COMMANDS, 1, timeout=30.0)
+    r = run(cli('launch', '--robot', 'cartpole', '--duration', 2, '--out', tmp_path), timeout=120.0)
+    assert r.returncode == 1 and re.search(r'/nmpc_node is active before this launch configured it: another node of '
+                                           r'that name runs in ROS domain \d+', r.stderr), r.stderr
+    assert 'refused to configure' not in r.stderr and other.proc.poll() is None
 
 
 def test_nmpc_node_is_a_lifecycle_node(ros, spawn):

@@ -49,10 +49,10 @@ def landed(t, x, u, goal, loop) -> dict:
 @pytest.mark.parametrize('robot, mode, mass, seconds', [
     ('pendulum', 'setpoint', {'pole': 0.85}, 8.0),   # NMPC swing-up; a 15 % heavier pole defeats it (README)
     ('pendulum', 'tvlqr', {'pole': 1.15}, 8.0),
-    ('quadrotor', 'track', {'body': 1.15}, 5.0),
+    pytest.param('quadrotor', 'track', {'body': 1.15}, 5.0, marks=pytest.mark.slow),   # (~25 s each: make test-slow)
     ('quadrotor', 'tvlqr', {'body': 1.15}, 5.0),      # 15 % lighter: a 25 Hz limit cycle in pitch (README)
-    ('acrobot', 'track', {'link1': 1.1, 'link2': 1.1}, 8.0),          # its tvlqr loses the swing on 0.9x, 0.85x
-    ('acrobot', 'track', {'link1': 0.9, 'link2': 0.9}, 8.0),
+    pytest.param('acrobot', 'track', {'link1': 1.1, 'link2': 1.1}, 8.0, marks=pytest.mark.slow),  # its tvlqr loses
+    ('acrobot', 'track', {'link1': 0.9, 'link2': 0.9}, 8.0),          # the swing on 0.9x, 0.85x
     ('acrobot', 'track', {'link1': 0.85, 'link2': 0.85}, 8.0),
 ])
 def test_mismatched_plant_still_settles(robot, mode, mass, seconds, record_property):

@@ -1,17 +1,24 @@
 """Driving a managed (lifecycle) node from the launcher: configure, then activate, without blocking."""
+import os
 import sys
 
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
+
+CHECK = None   # the first step: the node is still unconfigured (so it is the one this launch started)
 
 
 class Activation:
     """Takes ``node`` (a name such as /nmpc_node) through configure and activate; call ``step`` now and
-    then (each call only looks at the pending answer). ``failed`` says whether a transition was refused."""
+    then (each call only looks at the pending answer). ``failed`` says whether it could not: the node
+    refused a transition, or it was not unconfigured when first asked (another node of that name runs in
+    this ROS domain, e.g. another launch's)."""
 
     def __init__(self, ros_node, node: str):
-        self.node, self.client = node, ros_node.create_client(ChangeState, f'{node}/change_state')
-        self.todo = [Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE]
+        self.node = node
+        self.state = ros_node.create_client(GetState, f'{node}/get_state')
+        self.change = ros_node.create_client(ChangeState, f'{node}/change_state')
+        self.todo = [CHECK, Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE]
         self.pending, self.failed = None, False
 
     @property
@@ -24,14 +31,23 @@ class Activation:
         if self.pending is not None:
             if not self.pending.done():
                 return
-            if not self.pending.result().success:
+            answer, self.pending = self.pending.result(), None
+            if self.todo[0] is CHECK and answer.current_state.label != 'unconfigured':
+                print(f'[launch] {self.node} is {answer.current_state.label} before this launch configured it: '
+                      f'another node of that name runs in ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")} '
+                      '(another launch?). Stop it, or give this launch --namespace or another ROS_DOMAIN_ID',
+                      file=sys.stderr)
+                self.failed = True
+                return
+            if self.todo[0] is not CHECK and not answer.success:
                 label = 'configure' if self.todo[0] == Transition.TRANSITION_CONFIGURE else 'activate'
                 print(f'[launch] {self.node} refused to {label} (see its log)', file=sys.stderr)
                 self.failed = True
                 return
-            self.pending = None
             self.todo.pop(0)
             if not self.todo:
                 return
-        if self.client.service_is_ready():
-            self.pending = self.client.call_async(ChangeState.Request(transition=Transition(id=self.todo[0])))
+        if self.state.service_is_ready() and self.change.service_is_ready():
+            step = self.todo[0]
+            self.pending = self.state.call_async(GetState.Request()) if step is CHECK else \
+                self.change.call_async(ChangeState.Request(transition=Transition(id=step)))
