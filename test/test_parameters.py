@@ -2,21 +2,41 @@
 ignored (nmpc_ros/nodes/parameters.py: shadowed)."""
 import math
 
-from nmpc_ros.nodes.parameters import shadowed, wildcard_rules
+from nmpc_ros.nodes.parameters import rules, shadowed
 
 
 def test_the_rules_for_every_node_are_read_from_each_ros_args_section():
     argv = ['planner_node', '-p', 'not_ros:=1', '--ros-args', '--params-file', 'f.yaml', '-p', 'knots:=20',
             '--param', '/**:horizon:=2.5', '-p', '*:goal:=[1.0, 2.0]', '-p', 'planner_node:method:=radau',
             '-r', '__node:=p', '--', '-p', 'after:=1', '--ros-args', '-p', 'solver:=fatrop', '-p', 'no_value']
-    assert wildcard_rules(argv) == {'knots': '20', 'horizon': '2.5', 'goal': '[1.0, 2.0]', 'solver': 'fatrop'}
+    assert rules(argv) == [('', 'knots', '20'), ('/**', 'horizon', '2.5'), ('*', 'goal', '[1.0, 2.0]'),
+                           ('planner_node', 'method', 'radau'), ('', 'solver', 'fatrop')]
 
 
 def test_a_rule_is_named_only_when_the_value_in_effect_differs():
     argv = ['--ros-args', '-p', 'knots:=20', '-p', 'horizon:=2', '-p', 'goal:=[1.0, .nan]', '-p', 'solver:=ipopt',
             '-p', 'unknown_here:=1', '-p', 'tol:=1e-8']   # (1e-8: a double to rcl, a string to PyYAML)
     values = {'knots': 50, 'horizon': 2.0, 'goal': [1.0, math.nan], 'solver': 'ipopt', 'tol': 1e-8}
-    reasons = shadowed('planner_node', argv, values)
+    reasons = shadowed('planner_node', '/', argv, values)
     assert len(reasons) == 1 and reasons[0].startswith('-p knots:=20 does not take effect: a value for '
                                                        'planner_node itself (knots: 50')
     assert reasons[0].endswith('give it for this node: -p planner_node:knots:=20')
+
+
+def test_a_rule_for_this_node_that_rcl_drops_is_named():
+    argv = ['--ros-args', '-p', 'sim_node:publish_rate:=abc', '-p', 'sim_node:real_time_factor:=1.0',
+            '-p', 'planner_node:knots:=3']   # (another type than the file's: rcl keeps the file's value)
+    reasons = shadowed('sim_node', '/', argv, {'publish_rate': 100.0, 'real_time_factor': 1.0})
+    assert reasons == ["-p sim_node:publish_rate:=abc does not take effect: sim_node has publish_rate: 100.0 (rcl "
+                       "keeps a params file's value over a -p rule of another type)"]
+
+
+def test_in_a_namespace_the_advice_is_a_params_file():
+    argv = ['--ros-args', '-p', 'sim_node:publish_rate:=50.0', '-p', 'knots:=20']
+    reasons = shadowed('sim_node', '/robot1', argv, {'publish_rate': 100.0, 'knots': 50})
+    assert len(reasons) == 2
+    assert reasons[0].startswith('-p sim_node:publish_rate:=50.0 does not reach /robot1/sim_node: rcl applies')
+    assert reasons[1].startswith('-p knots:=20 does not take effect: a value for /robot1/sim_node itself')
+    for r, param in zip(reasons, ('publish_rate', 'knots')):
+        assert r.endswith(f'give it in a params file under /robot1/sim_node: (ros__parameters; rcl cannot parse '
+                          f'-p /robot1/sim_node:{param}:=…)'), r

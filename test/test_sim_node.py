@@ -148,6 +148,12 @@ def test_push_moves_cart(ros, at_rest):
                                             # config/cartpole.yaml's sim_node entry (publish_rate: 100.0) wins
                                             (['-p', 'publish_rate:=50.0'], r'-p publish_rate:=50.0 does not take '
                                              r'effect: .* give it for this node: -p sim_node:publish_rate:=50.0'),
+                                            # another type than the file's entry: rcl keeps the file's
+                                            (['-p', 'sim_node:publish_rate:=abc'], r'-p sim_node:publish_rate:=abc '
+                                             r'does not take effect: sim_node has publish_rate: 100.0'),
+                                            (['-r', '__ns:=/robot1', '-p', 'sim_node:publish_rate:=50.0'],
+                                             r'does not reach /robot1/sim_node: .* give it in a params file '
+                                             r'under /robot1/sim_node:'),
                                             # a rule rcl cannot parse (every node's runner): no traceback
                                             (['-p', 'publish_rate=50.0'], r"\[FATAL\] invalid ROS arguments: Couldn't "
                                              r"parse parameter override rule: '-p publish_rate=50.0'.* \(a parameter "

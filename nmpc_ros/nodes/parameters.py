@@ -25,8 +25,7 @@ def load(node, schema) -> dict:
     values = {n: node.get_parameter(n).value for n in names}
     values = {n: (list(v) if hasattr(v, 'tolist') or isinstance(v, (list, tuple)) else v)
               for n, v in values.items() if v is not None}
-    ns = node.get_namespace()
-    bad = shadowed(node.get_name() if ns == '/' else node.get_fully_qualified_name(), sys.argv, values)
+    bad = shadowed(node.get_name(), node.get_namespace(), sys.argv, values)
     try:
         checked = validate(schema, values, ignore=ROS_OWN)
     except ParameterError as e:   # (every problem at once)
@@ -36,17 +35,30 @@ def load(node, schema) -> dict:
     return checked
 
 
-def shadowed(node_name: str, argv, values: dict) -> list:
-    """Why each ``-p name:=value`` of ``argv`` for every node (no node prefix, or ``/**:``, ``*:``) did not
-    take effect in ``values`` (the node's parameters): in ROS 2 a params file's entry under the node's own
-    name wins over a rule for every node, wherever the two stand on the command line. ``node_name``: as a
-    rule for this node names it (its fully qualified name in a namespace)."""
+def shadowed(name: str, namespace: str, argv, values: dict) -> list:
+    """Why each ``-p`` rule of ``argv`` that should set a parameter of the node ``name`` in ``namespace`` ('/'
+    for none) did not take effect in ``values`` (its parameters), as rcl leaves such rules without a word:
+    - a rule for every node (no node prefix, ``/**:``, ``*:``) loses to a params file's entry under the node's
+      own name, wherever the two stand on the command line;
+    - a rule for this node (``-p name:param:=value``) giving another type than its params file's entry is
+      dropped for that entry;
+    - in a namespace rcl applies no rule for the node by its name (and cannot parse its full name in one)."""
+    plain = namespace == '/'
+    fqn = name if plain else f'{namespace.rstrip("/")}/{name}'
+    where = (f'give it for this node: -p {name}:{{}}:={{}}' if plain else
+             f'give it in a params file under {fqn}: (ros__parameters; rcl cannot parse -p {fqn}:{{}}:=…)')
     reasons = []
-    for name, raw in wildcard_rules(argv).items():
-        if name in values and not _same(values[name], typed(raw)):
-            reasons.append(f'-p {name}:={raw} does not take effect: a value for {node_name} itself ({name}: '
-                           f'{values[name]!r}, from a params file or a -p {node_name}:{name}) wins over one given '
-                           f'for every node; give it for this node: -p {node_name}:{name}:={raw}')
+    for node, param, raw in rules(argv):
+        if node in WILDCARDS and param in values and not _same(values[param], typed(raw)):
+            reasons.append(f'-p {param}:={raw} does not take effect: a value for {fqn} itself ({param}: '
+                           f'{values[param]!r}, from a params file{f" or a -p {name}:{param}" if plain else ""}) '
+                           'wins over one given for every node; ' + where.format(param, raw))
+        elif node.lstrip('/') == name and not plain:
+            reasons.append(f'-p {node}:{param}:={raw} does not reach {fqn}: rcl applies a -p rule for a node '
+                           f'outside a namespace only; ' + where.format(param, raw))
+        elif node.lstrip('/') == name and param in values and not _same(values[param], typed(raw)):
+            reasons.append(f'-p {node}:{param}:={raw} does not take effect: {fqn} has {param}: {values[param]!r} '
+                           '(rcl keeps a params file\'s value over a -p rule of another type)')
     return reasons
 
 
@@ -62,19 +74,22 @@ def typed(raw: str):
     return value
 
 
-def wildcard_rules(argv) -> dict:
-    """{name: value as typed} of the ``-p``/``--param`` rules for every node in the --ros-args sections of
-    ``argv``."""
-    rules, ros, args = {}, False, iter(argv)
+WILDCARDS = ('', '/**', '*')   # a -p rule's node part that means every node
+
+
+def rules(argv) -> list:
+    """(node ('' if none), name, value as written) of each ``-p``/``--param`` rule in the --ros-args sections
+    of ``argv``."""
+    found, ros, args = [], False, iter(argv)
     for arg in args:
         if arg in ('--ros-args', '--'):
             ros = arg == '--ros-args'
         elif ros and arg in ('-p', '--param'):
             target, assign, raw = next(args, '').partition(':=')
             node, _, name = target.rpartition(':')
-            if assign and node in ('', '/**', '*'):
-                rules[name] = raw
-    return rules
+            if assign:
+                found.append((node, name, raw))
+    return found
 
 
 def _same(a, b) -> bool:
