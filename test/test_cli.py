@@ -14,6 +14,7 @@ import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
+from nmpc_ros.cli.arguments import output_file, output_folder
 from nmpc_ros.cli.main import parser
 from rosproc import CARTPOLE_YAML, REPO, alive, cli, node_argv, run, running
 
@@ -211,3 +212,31 @@ def test_video_is_refused_before_anything_starts_when_rendering_cannot_work(tmp_
             cwd=tmp_path, timeout=60.0)
     assert r.returncode == 2 and 'off-screen rendering does not work here' in r.stderr, r.stderr
     assert '[sim_node]' not in r.stdout and 'Traceback' not in r.stderr
+
+
+@pytest.mark.parametrize('args, problem', [
+    (['launch', '--duration', 1, '--out', 'afile'], "--out: 'afile' is a file; it needs a folder"),
+    (['launch', '--duration', 1, '--bag', 'afile/sub'], '--bag: cannot make afile/sub: '),
+    (['launch', '--duration', 1, '--summary', 'nodir/s.json'], '--summary: no folder '),
+    (['codegen', '--out', 'afile'], "--out: 'afile' is a file"),
+    (['roa', '--robot', 'pendulum', '--plot', 'nodir/r.png'], '--plot: no folder '),
+    (['lqr-tree', '--robot', 'pendulum', '--out', 'nodir/t.npz'], '--out: no folder '),
+])
+def test_an_output_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, args, problem):
+    (tmp_path / 'afile').write_text('')
+    r = run(cli(*args), cwd=tmp_path, timeout=60.0)
+    assert r.returncode == 2 and problem in r.stderr, r.stderr
+    assert '[sim_node]' not in r.stdout + r.stderr and 'Traceback' not in r.stderr, r.stdout + r.stderr
+
+
+def test_output_paths_are_checked_as_they_will_be_written(tmp_path):
+    (tmp_path / 'afile').write_text('')
+    output_file('--json', tmp_path / 'x.json')
+    output_file('--summary', tmp_path / 'out' / 's.json', made=[tmp_path / 'out'])   # the run makes --out first
+    output_folder('--bag', tmp_path / 'new' / 'bag', new=True)                      # (parents are made)
+    for check, path, problem in [(output_file, '', 'needs a file name'), (output_file, tmp_path, '(a folder)'),
+                                 (output_folder, '', 'is empty'), (output_folder, tmp_path / 'afile' / 'x', 'is a file')]:
+        with pytest.raises(ValueError, match=re.escape(problem)):
+            check('--x', path)
+    with pytest.raises(ValueError, match='exists already; it needs a new folder'):
+        output_folder('--bag', tmp_path, new=True)

@@ -80,6 +80,9 @@ def test_missing_or_malformed_tree_file(tmp_path):
     np.savez(tmp_path / 'other.npz', a=np.zeros(3))
     with pytest.raises(ValueError, match='not an LQR-tree file'):
         Tree.load(tmp_path / 'other.npz')
+    (tmp_path / 'empty.npz').write_bytes(b'')
+    with pytest.raises(ValueError, match='not an LQR-tree file'):
+        Tree.load(tmp_path / 'empty.npz')
 
 
 @pytest.mark.slow   # `make test-slow` (CI runs it)

@@ -1,6 +1,8 @@
-"""argparse types for the command line's numbers: a value out of range is refused by argparse (exit 2)."""
+"""The command line's arguments checked before any work: argparse types for numbers (a value out of range is
+refused by argparse, exit 2) and the paths results are written to (ValueError)."""
 import argparse
 import math
+from pathlib import Path
 
 
 def seconds(text: str) -> float:
@@ -23,3 +25,30 @@ def count(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f'must be >= 0, got {text}')
     return value
+
+
+def output_file(option: str, path, made=()) -> None:
+    """ValueError unless ``path`` can be written as a file: a name, not a folder, in a folder that exists (or
+    one of ``made``, the folders the command makes first). Checked before the work whose result goes there."""
+    if path is None:
+        return
+    p = Path(path)
+    if not str(path) or p.is_dir():
+        raise ValueError(f'{option}: needs a file name, got {str(path)!r}{" (a folder)" if str(path) else ""}')
+    folder = p.absolute().parent
+    if not folder.is_dir() and folder not in [Path(m).absolute() for m in made]:
+        raise ValueError(f'{option}: no folder {folder} for {path}')
+
+
+def output_folder(option: str, path, new: bool = False) -> None:
+    """ValueError unless ``path`` can be made (with its missing parents) or, unless ``new``, filled as a
+    folder: a name, neither a file nor under one."""
+    if path is None:
+        return
+    p = Path(path)
+    if not str(path) or p.is_file() or (new and p.exists()):
+        why = 'is a file' if p.is_file() else 'exists already' if str(path) else 'is empty'
+        raise ValueError(f'{option}: {str(path)!r} {why}; it needs {"a new" if new else "a"} folder')
+    blocked = next((a for a in p.absolute().parents if a.exists()), None)
+    if blocked is not None and not blocked.is_dir():
+        raise ValueError(f'{option}: cannot make {path}: {blocked} is a file')

@@ -163,7 +163,7 @@ class BagRecorder:
 @contextlib.contextmanager
 def recording(folder):
     """A BagRecorder into ``folder`` for the with-block (nothing if ``folder`` is None); says what it wrote."""
-    if not folder:
+    if folder is None:
         yield None
         return
     recorder = BagRecorder(folder)

@@ -6,6 +6,7 @@ from .. import config, problems
 from ..codegen import sources
 from ..control import settings
 from ..control.nmpc import NMPC
+from .arguments import output_folder
 
 
 def add_parser(sub):
@@ -17,6 +18,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    output_folder('--out', args.out)
     if not config.has_section(config.robot_file(args.robot), 'nmpc_node'):
         raise ValueError(f'{args.robot}: no nmpc_node section to generate a controller from')
     params = settings.configured(args.robot, solver='codegen')

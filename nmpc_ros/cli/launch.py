@@ -23,6 +23,7 @@ from ..control.lqr_tree import follower
 from ..control.vhc import VHCMode
 from ..nodes.parameters import ROS_OWN
 from . import bag, processes
+from .arguments import output_file, output_folder
 from .lifecycle import Activation
 
 NODES = {'sim': 'sim_node', 'planner': 'planner_node', 'nmpc': 'nmpc_node'}
@@ -143,6 +144,10 @@ def check(args, settings: dict, nodes: list):
                 follower(model, checked)
         except config.ParameterError as e:
             raise ValueError(f'{node}: {e}') from None
+    output_folder('--out', args.out)
+    for option in ('--summary', '--video'):
+        output_file(option, getattr(args, option[2:]), made=[args.out])
+    output_folder('--bag', args.bag, new=True)
     if args.video:
         from sim_node.render import check as rendering_works
         rendering_works()

@@ -10,6 +10,7 @@ from ..control.tvlqr import TVLQR
 from ..verification import funnel, roa, settings, simulation
 from ..verification.funnel import Branch
 from ..verification.lqr_tree import OUTSIDE, Tree, TreeController, grow
+from .arguments import output_file
 
 
 def add_parser(sub):
@@ -51,6 +52,8 @@ def builder(p, model, goal):
 def run(args) -> int:
     if not 0 < args.coverage <= 1 or args.budget < 1 or args.verify < 0:
         raise ValueError('--coverage must be in (0, 1], --budget >= 1, --verify >= 0')
+    for option in ('--out', '--json', '--plot'):
+        output_file(option, getattr(args, option[2:]))
     p = settings.configured(args.robot)
     model = problems.model_of(p)
     goal = settings.goal_controller(model, p)

@@ -5,14 +5,13 @@ two give the same answer to the same command line. A plan is an answer, not a co
 ``--execute`` is it handed to the running controller (nmpc_node's ~/plan topic).
 """
 import json
-import os
 import sys
 
 import numpy as np
 
 from .. import planner, problems
 from ..plotting import plot_trajectory
-from .arguments import seconds
+from .arguments import output_file, seconds
 
 DENSE_PLOT = 400
 JSON_KEYS = ('success', 'method', 'robot', 't', 'x', 'u', 'cost', 'solve_time_s', 'iterations')
@@ -69,11 +68,12 @@ def run(args) -> int:
     if not args.timeout > 0:
         print(f'invalid option: --timeout: must be > 0 s, got {args.timeout}', file=sys.stderr)
         return 1
-    for option, path in (('--json', args.json), ('--plot', args.plot)):  # before the solve, not after it
-        folder = os.path.dirname(os.path.abspath(path)) if path else None
-        if folder and not os.path.isdir(folder):
-            print(f'invalid option: {option}: no folder {folder} for {path}', file=sys.stderr)
-            return 1
+    try:   # before the solve, not after it
+        output_file('--json', args.json)
+        output_file('--plot', args.plot)
+    except ValueError as e:
+        print(f'invalid option: {e}', file=sys.stderr)
+        return 1
     if args.horizon is not None and not args.horizon > 0:
         print(f'invalid request: horizon: must be > 0 s, got {args.horizon}', file=sys.stderr)
         return 1

@@ -6,6 +6,7 @@ import numpy as np
 
 from .. import config, problems
 from ..verification import roa, settings, simulation
+from .arguments import output_file
 
 
 def add_parser(sub):
@@ -31,6 +32,8 @@ def simulate(p, lqr, starts):
 def run(args) -> int:
     if args.samples < 1 or args.verify < 0:
         raise ValueError('--samples must be >= 1 and --verify >= 0')
+    output_file('--json', args.json)
+    output_file('--plot', args.plot)
     p = settings.configured(args.robot)
     model = problems.model_of(p)
     lqr = settings.goal_controller(model, p)

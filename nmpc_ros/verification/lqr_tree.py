@@ -67,7 +67,7 @@ class Tree:
                 branches = [Branch(*(d[n][off[j]:off[j + 1]] for n in ('t', 'x', 'u', 'K', 'S', 'rho')))
                             for j in range(len(off) - 1)]
                 tree = cls(str(d['robot']), goal, float(d['rho_goal']), branches)
-        except (KeyError, OSError, ValueError) as e:
+        except (KeyError, OSError, ValueError, EOFError) as e:   # (EOFError: an empty file)
             if isinstance(e, FileNotFoundError):
                 raise
             raise ValueError(f'{path}: not an LQR-tree file ({e})') from e
