@@ -221,8 +221,12 @@ def test_video_is_refused_before_anything_starts_when_rendering_cannot_work(tmp_
     (['codegen', '--out', 'afile'], "--out: 'afile' is a file"),
     (['roa', '--robot', 'pendulum', '--plot', 'nodir/r.png'], '--plot: no folder '),
     (['lqr-tree', '--robot', 'pendulum', '--out', 'nodir/t.npz'], '--out: no folder '),
+    (['launch', '--duration', 2, '--push', '5:10'], '--push 5:10: needs a time in [0, --duration 2) s'),  # never
+    (['launch', '--push=-1:5'], '--push -1:5: needs a time >= 0 s'),
+    (['launch', '--nodes', 'planner', '--push', '1:5'], '--push: pushes the simulated robot'),
 ])
-def test_an_output_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, args, problem):
+def test_what_cannot_take_effect_is_refused_before_any_work(tmp_path, args, problem):
+    """An output path that cannot be written, a push that would never happen."""
     (tmp_path / 'afile').write_text('')
     r = run(cli(*args), cwd=tmp_path, timeout=60.0)
     assert r.returncode == 2 and problem in r.stderr, r.stderr

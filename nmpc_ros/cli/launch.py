@@ -93,12 +93,19 @@ def typed(values: dict) -> dict:
     return {k: yaml.safe_load(v) if isinstance(v, str) else v for k, v in values.items()}
 
 
-def pushes(specs: list) -> list:
-    """[(sim time [s], force x [N])] from TIME:FX strings, in time order."""
+def pushes(specs: list, duration: float) -> list:
+    """[(sim time [s] after the first command, force x [N])] from TIME:FX strings, in time order; a time
+    before 0 or (with a ``duration`` > 0) not before its end, or a force not finite, is refused."""
     try:
-        return sorted((float(t), float(f)) for t, f in (s.split(':') for s in specs))
+        schedule = sorted((float(t), float(f)) for t, f in (s.split(':') for s in specs))
     except ValueError:
         raise ValueError(f'--push needs TIME:FX (seconds:newtons), got {specs}') from None
+    for t, f in schedule:
+        if not (0 <= t < (duration or np.inf) and np.isfinite(f)):
+            raise ValueError(f'--push {t:g}:{f:g}: needs a time in [0, --duration {duration:g}) s after the first '
+                             'command and a finite force' if duration else
+                             f'--push {t:g}:{f:g}: needs a time >= 0 s after the first command and a finite force')
+    return schedule
 
 
 def node_schemas() -> dict:
@@ -144,6 +151,8 @@ def check(args, settings: dict, nodes: list):
                 follower(model, checked)
         except config.ParameterError as e:
             raise ValueError(f'{node}: {e}') from None
+    if args.push and not ('nmpc' in nodes and 'sim' in nodes):
+        raise ValueError('--push: pushes the simulated robot during a closed loop: needs the sim and nmpc nodes')
     output_folder('--out', args.out)
     for option in ('--summary', '--video'):
         output_file(option, getattr(args, option[2:]), made=[args.out])
@@ -213,8 +222,8 @@ def start_recorded(args, settings: dict, ns: str, what: dict, stop):
 
 def run(args) -> int:
     ns = launch_args.namespace(args.namespace)
-    schedule = pushes(args.push)
     nodes, settings, what = launch_settings(args)
+    schedule = pushes(args.push, args.duration)
     with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:
