@@ -3,6 +3,7 @@ import filecmp
 import json
 import os
 import shutil
+import signal
 import py_compile
 import re
 import sys
@@ -16,7 +17,7 @@ from sensor_msgs.msg import JointState
 
 from nmpc_ros.cli.arguments import output_file, output_folder
 from nmpc_ros.cli.main import parser
-from rosproc import CARTPOLE_YAML, REPO, alive, cli, node_argv, run, running
+from rosproc import CARTPOLE_YAML, REPO, Process, alive, cli, node_argv, run, running
 
 LAUNCH_FILE = REPO / 'launch' / 'nmpc_ros.launch.py'
 SCRIPTS = {ep.name for ep in metadata.distribution('nmpc_ros').entry_points if ep.group == 'console_scripts'}
@@ -53,6 +54,13 @@ class TestWithSimNode:
         result = run(cli('echo', '/no_such_topic', '--once', '--timeout', 1.0), timeout=30.0)
         assert result.returncode == 1 and 'no publisher on /no_such_topic after 1 s' in result.stderr
         assert time.monotonic() - started < 8.0   # (the default --wait is 10 s)
+
+    @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+    def test_echo_stops_cleanly_on_a_signal(self, sig):
+        echo = Process(cli('echo', '/joint_states'))
+        echo.wait_for_output('---', timeout=30.0)
+        echo.proc.send_signal(sig)
+        assert echo.wait(10.0) == 0 and 'Traceback' not in echo.output, echo.output
 
     def test_echo_says_how_many_messages_came_within_its_timeout(self):
         result = run(cli('echo', '/joint_states', '--count', 100000, '--timeout', 2.0), timeout=30.0)

@@ -7,6 +7,7 @@ import time
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 
 def cli_node(name: str, context=None, namespace: str = '') -> Node:
@@ -17,8 +18,10 @@ def cli_node(name: str, context=None, namespace: str = '') -> Node:
 
 @contextlib.contextmanager
 def cli_session(name: str, namespace: str = ''):
-    """rclpy initialized for one CLI command, yielding its node (``cli_node``); both end on leaving."""
-    rclpy.init()
+    """rclpy initialized for one CLI command, yielding its node (``cli_node``); both end on leaving. SIGINT
+    and SIGTERM stay Python's (a KeyboardInterrupt, see main): rclpy's would invalidate the context under
+    a spin, which then fails with a traceback."""
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = cli_node(name, namespace=namespace)
     try:
         yield node

@@ -1,6 +1,7 @@
 """``nmpc-ros``: topics, echo, launch (and plan) without the ``ros2`` command line."""
 import argparse
 import os
+import signal
 import sys
 
 if not os.environ.get('DISPLAY'):  # off-screen rendering (--video) without a display: EGL, chosen before
@@ -46,6 +47,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)   # like Ctrl-C: a clean stop (launch: its own)
     try:
         return args.run(args)
     except (KeyboardInterrupt, ExternalShutdownException):
