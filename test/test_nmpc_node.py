@@ -338,7 +338,7 @@ def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller, solver):
     """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused.
     fatrop's iteration limit is live with fatrop; with rti_split (one iteration a step) it is refused."""
-    controller(solver=solver)
+    proc = controller(solver=solver)
     upright = [joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0]) for _ in range(2000)]
     assert abs(horizon_end(ros, upright)) < 0.05
     assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful
@@ -356,6 +356,10 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     setpoint = JointState(name=['hinge', 'slider'], position=[np.pi, -0.4], velocity=[0.0, 0.0])
     ros.publisher(JointState, '/nmpc_node/setpoint').publish(setpoint)
     assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
+    typo = JointState(name=['hinge', 'slider', 'slidr'], position=[np.pi, 0.3, 0.0], velocity=[0.0] * 3)
+    ros.publisher(JointState, '/nmpc_node/setpoint').publish(typo)
+    assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
+    proc.wait_for_output(r'rejected setpoint: no joint slidr in cartpole \(slider, hinge\)')
 
 
 @pytest.mark.slow   # `make test-slow` (CI runs it)

@@ -312,7 +312,11 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def on_setpoint(self, msg: JointState):
         """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it)."""
+        unknown = sorted(set(msg.name) - set(self.model.joint_names))   # (a state may have more; a target not)
         try:
+            if unknown:
+                raise ValueError(f'no joint {", ".join(unknown)} in {self.p["robot"]} '
+                                 f'({", ".join(self.model.joint_names)})')
             x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
         except ValueError as e:
             return self.get_logger().warn(f'rejected setpoint: {e}', throttle_duration_sec=1.0)
