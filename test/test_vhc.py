@@ -7,7 +7,7 @@ import pytest
 from nmpc_ros import config, problems
 from nmpc_ros.control import settings
 from nmpc_ros.control.supervisor import ControlLoop
-from nmpc_ros.vhc.portrait import plot, run
+from nmpc_ros.vhc.portrait import main as portrait, plot, run
 from nmpc_ros.vhc.reduced import Constraint, integral_of_motion, oscillation
 from nmpc_ros.vhc.transverse import TransverseLQR
 from sim_node.sim import Simulator
@@ -103,3 +103,13 @@ def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
           f'{error.max():.4f} m over the last 3 s; max |u| {np.abs(u).max():.2f} N')
     assert abs(amplitude - AMPLITUDE) < 0.06 * AMPLITUDE and error.max() < 0.03
     assert len(u) > 300 and np.all(np.isfinite(u)) and np.abs(u).max() <= 20.0
+
+
+@pytest.mark.parametrize('args, problem', [(['--amplitude', 'nan'], '--amplitude: must be > 0, got nan'),
+                                           (['--amplitude', '1.2'], 'the constraint is singular there'),
+                                           (['--seconds', '0'], '--seconds: must be > 0'),
+                                           (['--out', 'nodir/v.png'], '--out: no folder')])
+def test_the_portrait_refuses_what_it_cannot_draw_before_simulating(args, problem, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit:
+        portrait(['--out', str(tmp_path / 'v.png'), *args])
+    assert exit.value.code == 2 and problem in capsys.readouterr().err

@@ -43,6 +43,7 @@ def main(argv=None):
     from sim_node.sim import Simulator  # the demonstration's plant (the sim core, no ROS)
     from .. import config, problems
     from ..control import settings
+    from ..cli.arguments import output_file
     from .reduced import oscillation
     from .transverse import TransverseLQR
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -52,12 +53,19 @@ def main(argv=None):
     ap.add_argument('--pole-mass-scale', type=float, default=1.0)
     ap.add_argument('--seconds', type=float, default=10.0)
     args = ap.parse_args(argv)
-    model = problems.model_of(settings.configured('cartpole'))
-    con = Constraint(model, args.coefficients)
-    orbit = oscillation(con, args.amplitude)
-    lqr = TransverseLQR(con, orbit, args.amplitude)
-    sim = Simulator(config.config_dir() / 'models' / 'cartpole.xml', initial_qpos=[0.05, np.pi + 0.2],
-                    command_timeout=1.0, body_mass_scale={'pole': args.pole_mass_scale})
+    try:   # every refusal as argparse's (usage, the reason, exit 2), before the simulation
+        output_file('--out', args.out)
+        for option in ('amplitude', 'seconds'):
+            if not getattr(args, option) > 0:
+                raise ValueError(f'--{option}: must be > 0, got {getattr(args, option)}')
+        model = problems.model_of(settings.configured('cartpole'))
+        con = Constraint(model, args.coefficients)
+        orbit = oscillation(con, args.amplitude)
+        lqr = TransverseLQR(con, orbit, args.amplitude)
+        sim = Simulator(config.config_dir() / 'models' / 'cartpole.xml', initial_qpos=[0.05, np.pi + 0.2],
+                        command_timeout=1.0, body_mass_scale={'pole': args.pole_mass_scale})
+    except ValueError as e:
+        ap.error(str(e))
     t, x, z = run(sim, lqr, args.seconds, model.u_min[0], model.u_max[0])
     for k in range(int(args.seconds)):
         sel = (t >= k) & (t < k + 1)
