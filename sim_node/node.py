@@ -82,7 +82,12 @@ class SimNode(ConfiguredNode):
     def loop(self):
         while self.running:
             with self.lock:
+                unstable = self.sim.instabilities
                 self.sim.step(self.steps_per_tick)
+                if self.sim.instabilities != unstable:
+                    self.get_logger().warn(f'the simulation became unstable at {self.sim.time:.3f} s (MuJoCo: a '
+                                           'huge acceleration, e.g. from a push too strong for the model): '
+                                           'restarted from the initial state')
                 if self.held:
                     self.sim.reset()
                 t = self.sim.time

@@ -1,4 +1,5 @@
 """MuJoCo simulation core (no ROS): load, step, read the joint state, apply commands and pushes."""
+import sys
 import time
 from dataclasses import dataclass
 
@@ -6,6 +7,10 @@ import mujoco
 import numpy as np
 
 from nmpc_ros.models.unicycle import drive_of
+
+# MuJoCo's warnings (an unstable step, see Simulator.step) go to stderr, not to a MUJOCO_LOG.TXT it would
+# write into the working folder.
+mujoco.set_mju_user_warning(lambda message: print(f'[mujoco] warning: {message}', file=sys.stderr, flush=True))
 
 
 class CommandError(ValueError):
@@ -90,6 +95,7 @@ class Simulator:
             self.initial_pose = pose
         self.command_timeout = float(command_timeout)
         self._push_until = -np.inf
+        self.instabilities = 0   # steps MuJoCo found unstable (see step)
         self.reset()
 
     def _vector(self, values, name) -> np.ndarray:
@@ -166,13 +172,20 @@ class Simulator:
         self._push_until = self.time + duration
 
     def step(self, n: int = 1):
-        """Advance ``n`` timesteps, dropping stale commands and ended pushes."""
+        """Advance ``n`` timesteps, dropping stale commands and ended pushes. A step MuJoCo finds unstable (a
+        huge acceleration, e.g. from a push of 1e12 N: it resets the model to its reference pose and its clock
+        to 0) restarts from the initial state instead, the clock running on; ``instabilities`` counts them."""
         for _ in range(n):
             if self.time - self._command_time > self.command_timeout:
                 self.data.ctrl[:] = 0.0
             if self.time >= self._push_until:
                 self.data.xfrc_applied[:] = 0.0
+            t = self.data.time
             mujoco.mj_step(self.model, self.data)
+            if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:   # (cleared by reset)
+                self.instabilities += 1
+                self.data.time = t + self.timestep
+                self.reset()
 
     def state(self) -> JointState:
         d = self.data

@@ -149,6 +149,20 @@ def test_push_applies_force_for_its_duration():
             sim.push(body, f)
 
 
+def test_a_push_too_strong_for_the_model_restarts_it_from_the_initial_state_and_is_counted():
+    """MuJoCo resets an unstable model to its reference pose with its clock at 0; the simulator restarts
+    from its initial state instead, its clock running on (a controller would see time go back)."""
+    sim = cartpole(initial_qpos=[0.3, 0.5])
+    sim.step(100)
+    t = sim.time
+    sim.push('cart', [1e12, 0.0, 0.0])
+    sim.step(5)
+    assert sim.instabilities == 1 and sim.time == pytest.approx(t + 5 * sim.timestep)
+    assert sim.state().position.tolist() == pytest.approx([0.3, 0.5], abs=1e-3)
+    sim.step(100)
+    assert sim.instabilities == 1 and np.all(np.isfinite(sim.state().position))
+
+
 @pytest.mark.parametrize('factor', [1.0, 2.0])
 def test_pacer_keeps_sim_time_at_wall_time(factor):
     sim, pacer = cartpole(), Pacer(factor)

@@ -142,6 +142,16 @@ def test_push_moves_cart(ros, at_rest):
     assert moved.velocity[0] > 0 and not any(moved.effort)
 
 
+def test_a_push_too_strong_for_the_model_restarts_it_and_says_so(ros, at_rest):
+    pub = ros.publisher(WrenchStamped, '/sim_node/push')
+    push = WrenchStamped()
+    push.wrench.force.x = 1e12
+    pub.publish(push)
+    at_rest.wait_for_output(r'the simulation became unstable at [\d.]+ s .*restarted from the initial state')
+    later = ros.messages(JointState, STATES, 5)
+    assert all(np.all(np.isfinite(m.position)) for m in later)
+
+
 @pytest.mark.parametrize('extra, problem', [(['-p', 'sim_node:publish_rate:=-1.0'], r'publish_rate: must be > 0'),
                                             (['-p', 'bogus_rate:=2.0'], r"unknown parameter 'bogus_rate'"),
                                             (['-p', 'mjcf:=models/nosuch.xml'], r'mjcf: no such file .*nosuch\.xml'),
