@@ -1,6 +1,8 @@
 """Virtual holonomic constraints on the cart-pole (nmpc_ros/vhc): the reduced dynamics against the
 Lagrangian's unactuated equation, the integral of motion along the orbit, and the transverse LQR on the
 MuJoCo cart-pole (nominal and a 20 % heavier pole). ~15 s."""
+import json
+
 import numpy as np
 import pytest
 
@@ -88,7 +90,7 @@ def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
     with ros.record(JointState, '/joint_states') as states, \
             ros.record(Float64MultiArray, '/effort_controller/commands') as commands:
         launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'vhc', '--duration', 10, '--out', tmp_path,
-                             '--set', 'nmpc_node.min_subscribers=3'))
+                             '--summary', tmp_path / 'summary.json', '--set', 'nmpc_node.min_subscribers=3'))
         ros.spin_until(lambda: launch.proc.poll() is not None, 180.0)
     assert launch.wait(5.0) == 0, launch.output
     assert '[ERROR]' not in launch.output, launch.output
@@ -103,6 +105,9 @@ def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
           f'{error.max():.4f} m over the last 3 s; max |u| {np.abs(u).max():.2f} N')
     assert abs(amplitude - AMPLITUDE) < 0.06 * AMPLITUDE and error.max() < 0.03
     assert len(u) > 300 and np.all(np.isfinite(u)) and np.abs(u).max() <= 20.0
+    summary = json.loads((tmp_path / 'summary.json').read_text())   # judged on the orbit, as here
+    assert summary['success'] and summary['orbit']['on_orbit'], summary['orbit']
+    assert summary['orbit']['amplitude'] == pytest.approx(amplitude, abs=0.02)
 
 
 @pytest.mark.parametrize('args, problem', [(['--amplitude', 'nan'], '--amplitude: must be > 0, got nan'),

@@ -319,6 +319,9 @@ def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
         ok = bool(s['touchdown'] and s['touchdown']['landed'])
         if s['touchdown']:
             end = s['control_start_s'] + s['touchdown']['time_s']
+    elif what['nmpc']['mode'] == 'vhc':   # a periodic motion: judged on its orbit, not by settling
+        s['orbit'] = VHCMode(model, what['nmpc']).on_orbit(t, x)
+        ok = s['orbit']['on_orbit']
     else:
         settled, held = s['settle_time_s'], s['held_s']
         ok = settled is not None and (not sec['settle_within'] or settled <= sec['settle_within']) \
@@ -399,6 +402,11 @@ def format_summary(s, sec, model) -> str:
         verdict = (f'  touchdown ({sec["touchdown"]} within {sec["touchdown_height"]:g} of the goal): never' if td is None
                    else f'  touchdown {td["time_s"]:.2f} s after the first command, {"landed" if td["landed"] else "NOT landed"} '
                         f'({watched}): errors {np.round(td["error"], 4).tolist()}, state {np.round(td["state"], 4).tolist()}')
+    elif 'orbit' in s:
+        o = s['orbit']
+        verdict = (f'  on the orbit over the last {o["window_s"]:g} s: {"yes" if o["on_orbit"] else "NO"} (amplitude '
+                   f'{o["amplitude"]:.4f} rad, configured {o["configured_amplitude"]:g}; max |x - Φ(θ)| '
+                   f'{o["max_constraint_error"]:.4f} m)')
     else:
         verdict = f'  settled ({watched}): ' + ('never' if s['settle_time_s'] is None else
                                               f'{s["settle_time_s"]:.2f} s after the first command (held {s["held_s"]:.2f} s)')
