@@ -56,6 +56,11 @@ def test_the_example_swings_up_and_balances_on_its_own_model(clean):
     final = np.array(re.search(r'final state (.*)', done.stdout).group(1).split(), float)
     print('\n' + done.stdout)
     assert np.linalg.norm(final - GOAL) < 0.05
+    for args, problem in [(['1e9'], 'steps: a whole number from 1 to 100000, got 1e9'), (['2.5'], 'steps: a whole'),
+                          (['10', '0', '0'], 'the start needs all 4 state values, got 2'),
+                          (['10', '0', 'nan', '0', '0'], 'x_2: not a finite number: nan')]:
+        refused = subprocess.run([clean / 'example', *args], capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 2 and problem in refused.stderr, (args, refused.stderr)
 
 
 class C:

@@ -1,7 +1,8 @@
 /* example.c: the NMPC step closed around the robot's own model (NMPC_PLANT_SUBSTEPS RK4 steps per
  * interval) from the state given on the command line (default: rest at zero) to the generated setpoint.
  * Prints one line per step with `-v`, then the final state and the per-step time of nmpc_solve.
- * usage: ./example [-v] [steps] [x_1 ... x_nx] */
+ * usage: ./example [-v] [steps] [x_1 ... x_nx]  (steps: 1 to MAX_STEPS; the start: all nx values or none) */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,12 +21,33 @@ static int by_value(const void *a, const void *b) {
     return (d > 0) - (d < 0);
 }
 
+/* 1 if s is a whole number (strtod: nothing left over), stored in *value. */
+static int number(const char *s, double *value) {
+    char *end;
+    *value = strtod(s, &end);
+    return end != s && *end == '\0';
+}
+
 int main(int argc, char **argv) {
     int verbose = argc > 1 && strcmp(argv[1], "-v") == 0;
-    int steps = argc > 1 + verbose ? atoi(argv[1 + verbose]) : 100;
-    if (steps < 1 || steps > MAX_STEPS) { fprintf(stderr, "steps: 1 to %d\n", MAX_STEPS); return 2; }
-    double x[NMPC_NX] = {0}, u[NMPC_NU], x_ref[(NMPC_N + 1) * NMPC_NX], u_ref[(NMPC_N + 1) * NMPC_NU];
-    for (int i = 0; i < NMPC_NX && 2 + verbose + i < argc; ++i) x[i] = atof(argv[2 + verbose + i]);
+    double given = 100, x[NMPC_NX] = {0}, u[NMPC_NU], x_ref[(NMPC_N + 1) * NMPC_NX], u_ref[(NMPC_N + 1) * NMPC_NU];
+    int states = argc - 2 - verbose;
+    if (argc > 1 + verbose && (!number(argv[1 + verbose], &given) || !(given >= 1 && given <= MAX_STEPS) ||
+                               given != (int)given)) {
+        fprintf(stderr, "steps: a whole number from 1 to %d, got %s\n", MAX_STEPS, argv[1 + verbose]);
+        return 2;
+    }
+    if (states > 0 && states != NMPC_NX) {
+        fprintf(stderr, "the start needs all %d state values, got %d\nusage: %s [-v] [steps] [x_1 ... x_%d]\n",
+                NMPC_NX, states, argv[0], NMPC_NX);
+        return 2;
+    }
+    for (int i = 0; i < states; ++i)
+        if (!number(argv[2 + verbose + i], &x[i]) || !isfinite(x[i])) {
+            fprintf(stderr, "x_%d: not a finite number: %s\n", i + 1, argv[2 + verbose + i]);
+            return 2;
+        }
+    int steps = (int)given;
     for (int k = 0; k <= NMPC_N; ++k) {
         memcpy(x_ref + k * NMPC_NX, nmpc_setpoint, sizeof(double) * NMPC_NX);
         memcpy(u_ref + k * NMPC_NU, nmpc_setpoint_control, sizeof(double) * NMPC_NU);
