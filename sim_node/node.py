@@ -86,8 +86,8 @@ class SimNode(ConfiguredNode):
                 self.sim.step(self.steps_per_tick)
                 if self.sim.instabilities != unstable:
                     self.get_logger().warn(f'the simulation became unstable at {self.sim.time:.3f} s (MuJoCo: a '
-                                           'huge acceleration, e.g. from a push too strong for the model): '
-                                           'restarted from the initial state')
+                                           'huge position, velocity or acceleration, e.g. from a push too strong for '
+                                           'the model): restarted from the initial state', throttle_duration_sec=1.0)
                 if self.held:
                     self.sim.reset()
                 t = self.sim.time

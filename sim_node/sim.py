@@ -9,8 +9,10 @@ import numpy as np
 from nmpc_ros.models.unicycle import drive_of
 
 # MuJoCo's warnings (an unstable step, see Simulator.step) go to stderr, not to a MUJOCO_LOG.TXT it would
-# write into the working folder.
+# write into the working folder (for the whole process that imports this module).
 mujoco.set_mju_user_warning(lambda message: print(f'[mujoco] warning: {message}', file=sys.stderr, flush=True))
+# the warnings of a step after which MuJoCo resets the model (a huge or non-finite position, velocity, acceleration)
+UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 class CommandError(ValueError):
@@ -173,7 +175,7 @@ class Simulator:
 
     def step(self, n: int = 1):
         """Advance ``n`` timesteps, dropping stale commands and ended pushes. A step MuJoCo finds unstable (a
-        huge acceleration, e.g. from a push of 1e12 N: it resets the model to its reference pose and its clock
+        huge or non-finite position, velocity or acceleration, e.g. after a push of 1e9 N: it resets the model to its reference pose and its clock
         to 0) restarts from the initial state instead, the clock running on; ``instabilities`` counts them."""
         for _ in range(n):
             if self.time - self._command_time > self.command_timeout:
@@ -182,7 +184,7 @@ class Simulator:
                 self.data.xfrc_applied[:] = 0.0
             t = self.data.time
             mujoco.mj_step(self.model, self.data)
-            if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:   # (cleared by reset)
+            if any(self.data.warning[w].number for w in UNSTABLE):   # (cleared by reset)
                 self.instabilities += 1
                 self.data.time = t + self.timestep
                 self.reset()

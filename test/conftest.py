@@ -49,19 +49,19 @@ def heard_in(domain: int, wait: float = PROBE_S) -> list:
     from rclpy.signals import SignalHandlerOptions
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    with warnings.catch_warnings():   # (the first node imports lark, deprecated stdlib modules and all)
+        warnings.simplefilter('ignore', DeprecationWarning)
+        node = rclpy.create_node('nmpc_ros_domain_probe', context=context)
     try:
-        with warnings.catch_warnings():   # (the first node imports lark, deprecated stdlib modules and all)
-            warnings.simplefilter('ignore', DeprecationWarning)
-            node = rclpy.create_node('nmpc_ros_domain_probe', context=context)
-        end = time.monotonic() + wait
-        while time.monotonic() < end:
+        end, others = time.monotonic() + wait, []
+        while time.monotonic() < end and not others:
             others = [n for n in node.get_node_names() if n != node.get_name()]
-            if others:
-                return others
             time.sleep(0.05)
-        return []
-    finally:
-        rclpy.try_shutdown(context=context)
+        return others
+    finally:   # (its participant leaves the domain now, not at garbage collection)
+        node.destroy_node()
+        context.try_shutdown()
+        context.destroy()
 
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -55,12 +55,12 @@ class TestWithSimNode:
         assert result.returncode == 1 and 'no publisher on /no_such_topic after 1 s' in result.stderr
         assert time.monotonic() - started < 8.0   # (the default --wait is 10 s)
 
-    @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
-    def test_echo_stops_cleanly_on_a_signal(self, sig):
+    @pytest.mark.parametrize('sig, code', [(signal.SIGINT, 0), (signal.SIGTERM, 128 + signal.SIGTERM)])
+    def test_echo_stops_cleanly_on_a_signal(self, sig, code):
         echo = Process(cli('echo', '/joint_states'))
         echo.wait_for_output('---', timeout=30.0)
         echo.proc.send_signal(sig)
-        assert echo.wait(10.0) == 0 and 'Traceback' not in echo.output, echo.output
+        assert echo.wait(10.0) == code and 'Traceback' not in echo.output, echo.output
 
     def test_echo_says_how_many_messages_came_within_its_timeout(self):
         result = run(cli('echo', '/joint_states', '--count', 100000, '--timeout', 2.0), timeout=30.0)

@@ -356,10 +356,10 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     setpoint = JointState(name=['hinge', 'slider'], position=[np.pi, -0.4], velocity=[0.0, 0.0])
     ros.publisher(JointState, '/nmpc_node/setpoint').publish(setpoint)
     assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
-    typo = JointState(name=['hinge', 'slider', 'slidr'], position=[np.pi, 0.3, 0.0], velocity=[0.0] * 3)
-    ros.publisher(JointState, '/nmpc_node/setpoint').publish(typo)
-    assert horizon_end(ros, upright) == pytest.approx(-0.4, abs=0.1)
-    proc.wait_for_output(r'rejected setpoint: no joint slidr in cartpole \(slider, hinge\)')
+    extra = JointState(name=['hinge', 'slider', 'slidr'], position=[np.pi, 0.3, 0.0], velocity=[0.0] * 3)
+    ros.publisher(JointState, '/nmpc_node/setpoint').publish(extra)   # taken, the extra joint named
+    assert horizon_end(ros, upright) == pytest.approx(0.3, abs=0.1)
+    proc.wait_for_output(r'setpoint: joint slidr ignored: cartpole has slider, hinge')
 
 
 @pytest.mark.slow   # `make test-slow` (CI runs it)

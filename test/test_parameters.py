@@ -28,7 +28,10 @@ def test_a_rule_for_this_node_that_rcl_drops_is_named():
             '-p', 'planner_node:knots:=3']   # (another type than the file's: rcl keeps the file's value)
     reasons = shadowed('sim_node', '/', argv, {'publish_rate': 100.0, 'real_time_factor': 1.0})
     assert reasons == ["-p sim_node:publish_rate:=abc does not take effect: sim_node has publish_rate: 100.0 (rcl "
-                       "keeps a params file's value over a -p rule of another type)"]
+                       "drops a -p rule whose type differs from the params file's entry)"]
+    # what rcl does apply: a list with a number in exponent form (a string to PyYAML), a rule given twice
+    argv = ['--ros-args', '-p', 'nmpc_node:Q:=[1e-3, 1.0]', '-p', 'knots:=1', '-p', 'knots:=2']
+    assert shadowed('nmpc_node', '/', argv, {'Q': [0.001, 1.0], 'knots': 2}) == []
 
 
 def test_in_a_namespace_the_advice_is_a_params_file():

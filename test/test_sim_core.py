@@ -161,6 +161,9 @@ def test_a_push_too_strong_for_the_model_restarts_it_from_the_initial_state_and_
     assert sim.state().position.tolist() == pytest.approx([0.3, 0.5], abs=1e-3)
     sim.step(100)
     assert sim.instabilities == 1 and np.all(np.isfinite(sim.state().position))
+    sim.push('cart', [1e9, 0.0, 0.0])   # (MuJoCo's BADQVEL, not BADQACC)
+    sim.step(5)
+    assert sim.instabilities == 2 and sim.state().position.tolist() == pytest.approx([0.3, 0.5], abs=1e-3)
 
 
 @pytest.mark.parametrize('factor', [1.0, 2.0])

@@ -110,9 +110,9 @@ def test_nmpc_node_vhc_mode_over_dds(ros, tmp_path):
     assert summary['orbit']['amplitude'] == pytest.approx(amplitude, abs=0.02)
 
 
-@pytest.mark.parametrize('args, problem', [(['--amplitude', 'nan'], '--amplitude: must be > 0, got nan'),
+@pytest.mark.parametrize('args, problem', [(['--amplitude', 'nan'], '--amplitude: must be finite and > 0, got nan'),
                                            (['--amplitude', '1.2'], 'the constraint is singular there'),
-                                           (['--seconds', '0'], '--seconds: must be > 0'),
+                                           (['--seconds', 'inf'], '--seconds: must be finite and > 0'),
                                            (['--out', 'nodir/v.png'], '--out: no folder')])
 def test_the_portrait_refuses_what_it_cannot_draw_before_simulating(args, problem, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit:

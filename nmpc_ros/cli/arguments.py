@@ -2,6 +2,7 @@
 refused by argparse, exit 2) and the paths results are written to (ValueError)."""
 import argparse
 import math
+import os
 from pathlib import Path
 
 
@@ -33,10 +34,10 @@ def output_file(option: str, path, made=()) -> None:
     if path is None:
         return
     p = Path(path)
-    if not str(path) or p.is_dir():
+    if not str(path) or p.is_dir() or str(path).endswith(os.sep):
         raise ValueError(f'{option}: needs a file name, got {str(path)!r}{" (a folder)" if str(path) else ""}')
-    folder = p.absolute().parent
-    if not folder.is_dir() and folder not in [Path(m).absolute() for m in made]:
+    folder = p.resolve().parent
+    if not folder.is_dir() and folder not in [Path(m).resolve() for m in made]:
         raise ValueError(f'{option}: no folder {folder} for {path}')
 
 

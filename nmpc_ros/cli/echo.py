@@ -14,11 +14,8 @@ def format_message(msg) -> str:
 
 def run(args) -> int:
     limit = 1 if args.once else args.count
-    with cli_session('echo') as node:
-        try:
-            return _echo(node, args, limit)
-        except KeyboardInterrupt:
-            return 0
+    with cli_session('echo') as node:   # (Ctrl-C: a KeyboardInterrupt, main's)
+        return _echo(node, args, limit)
 
 
 def _echo(node, args, limit: int) -> int:

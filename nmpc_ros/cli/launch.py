@@ -262,7 +262,7 @@ def run(args) -> int:
         finally:
             if recorder:
                 recorder.close()
-    if recorder:
+    if recorder and not (activation and activation.failed):   # (after a clash it recorded another robot too)
         report(args, recorder, what, ns)
     return code
 

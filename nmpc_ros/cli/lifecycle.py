@@ -15,7 +15,7 @@ class Activation:
     this ROS domain, e.g. another launch's)."""
 
     def __init__(self, ros_node, node: str):
-        self.node = node
+        self.ros, self.node = ros_node, node
         self.state = ros_node.create_client(GetState, f'{node}/get_state')
         self.change = ros_node.create_client(ChangeState, f'{node}/change_state')
         self.todo = [CHECK, Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE]
@@ -33,12 +33,7 @@ class Activation:
                 return
             answer, self.pending = self.pending.result(), None
             if self.todo[0] is CHECK and answer.current_state.label != 'unconfigured':
-                print(f'[launch] {self.node} is {answer.current_state.label} before this launch configured it: '
-                      f'another node of that name runs in ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")} '
-                      '(another launch?). Stop it, or give this launch --namespace or another ROS_DOMAIN_ID',
-                      file=sys.stderr)
-                self.failed = True
-                return
+                return self._clash(f'{self.node} is {answer.current_state.label} before this launch configured it')
             if self.todo[0] is not CHECK and not answer.success:
                 label = 'configure' if self.todo[0] == Transition.TRANSITION_CONFIGURE else 'activate'
                 print(f'[launch] {self.node} refused to {label} (see its log)', file=sys.stderr)
@@ -47,7 +42,15 @@ class Activation:
             self.todo.pop(0)
             if not self.todo:
                 return
+        servers = self.ros.count_services(f'{self.node}/get_state')
+        if servers > 1:   # (each request would reach both, the first answer counting)
+            return self._clash(f'{servers} nodes named {self.node} answer its lifecycle services')
         if self.state.service_is_ready() and self.change.service_is_ready():
             step = self.todo[0]
             self.pending = self.state.call_async(GetState.Request()) if step is CHECK else \
                 self.change.call_async(ChangeState.Request(transition=Transition(id=step)))
+
+    def _clash(self, what: str):
+        print(f'[launch] {what}: another node of that name runs in ROS domain {os.environ.get("ROS_DOMAIN_ID", "0")} '
+              '(another launch?). Stop it, or give this launch --namespace or another ROS_DOMAIN_ID', file=sys.stderr)
+        self.failed = True

@@ -47,11 +47,16 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)   # like Ctrl-C: a clean stop (launch: its own)
+    terminated = []
+
+    def on_sigterm(*_):   # like Ctrl-C, a clean stop (launch has handlers of its own), but exit code 143
+        terminated.append(True)
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, on_sigterm)
     try:
         return args.run(args)
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
+        return 128 + signal.SIGTERM if terminated else 0
     except (ValueError, FileNotFoundError, TimeoutError) as e:
         print(f'nmpc-ros: {e}', file=sys.stderr)
         return 2

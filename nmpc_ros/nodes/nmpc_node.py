@@ -312,14 +312,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
 
     def on_setpoint(self, msg: JointState):
         """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it)."""
-        unknown = sorted(set(msg.name) - set(self.model.joint_names))   # (a state may have more; a target not)
         try:
-            if unknown:
-                raise ValueError(f'no joint {", ".join(unknown)} in {self.p["robot"]} '
-                                 f'({", ".join(self.model.joint_names)})')
             x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
         except ValueError as e:
             return self.get_logger().warn(f'rejected setpoint: {e}', throttle_duration_sec=1.0)
+        unknown = sorted(set(msg.name) - set(self.model.joint_names))   # (e.g. copied from a fuller state; a typo)
+        if unknown:
+            self.get_logger().warn(f'setpoint: joint {", ".join(unknown)} ignored: {self.p["robot"]} has '
+                                   f'{", ".join(self.model.joint_names)}', throttle_duration_sec=1.0)
         result = self.set_parameters([Parameter('setpoint', Parameter.Type.DOUBLE_ARRAY, x.tolist())])[0]
         if not result.successful:
             return self.get_logger().warn(f'rejected setpoint: {result.reason}', throttle_duration_sec=1.0)

@@ -2,8 +2,8 @@
 import math
 import sys
 
+import yaml
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.parameter import get_parameter_value, parameter_value_to_python
 
 from ..config import ParameterError, validate
 
@@ -38,7 +38,7 @@ def load(node, schema) -> dict:
 def shadowed(name: str, namespace: str, argv, values: dict) -> list:
     """Why each ``-p`` rule of ``argv`` that should set a parameter of the node ``name`` in ``namespace`` ('/'
     for none) did not take effect in ``values`` (its parameters), as rcl leaves such rules without a word:
-    - a rule for every node (no node prefix, ``/**:``, ``*:``) loses to a params file's entry under the node's
+    - a rule for every node (no node prefix: rcl parses no wildcard in one) loses to a params file's entry under the node's
       own name, wherever the two stand on the command line;
     - a rule for this node (``-p name:param:=value``) giving another type than its params file's entry is
       dropped for that entry;
@@ -48,33 +48,37 @@ def shadowed(name: str, namespace: str, argv, values: dict) -> list:
     where = (f'give it for this node: -p {name}:{{}}:={{}}' if plain else
              f'give it in a params file under {fqn}: (ros__parameters; rcl cannot parse -p {fqn}:{{}}:=…)')
     reasons = []
-    for node, param, raw in rules(argv):
-        if node in WILDCARDS and param in values and not _same(values[param], typed(raw)):
+    last = {(node, param): raw for node, param, raw in rules(argv)}   # (a rule given twice: rcl keeps the last)
+    for (node, param), raw in last.items():
+        if node == '' and param in values and not _same(values[param], typed(raw)):
             reasons.append(f'-p {param}:={raw} does not take effect: a value for {fqn} itself ({param}: '
                            f'{values[param]!r}, from a params file{f" or a -p {name}:{param}" if plain else ""}) '
                            'wins over one given for every node; ' + where.format(param, raw))
-        elif node.lstrip('/') == name and not plain:
+        elif node == name and not plain:
             reasons.append(f'-p {node}:{param}:={raw} does not reach {fqn}: rcl applies a -p rule for a node '
                            f'outside a namespace only; ' + where.format(param, raw))
-        elif node.lstrip('/') == name and param in values and not _same(values[param], typed(raw)):
+        elif node == name and param in values and not _same(values[param], typed(raw)):
             reasons.append(f'-p {node}:{param}:={raw} does not take effect: {fqn} has {param}: {values[param]!r} '
-                           '(rcl keeps a params file\'s value over a -p rule of another type)')
+                           '(rcl drops a -p rule whose type differs from the params file\'s entry)')
     return reasons
 
 
 def typed(raw: str):
-    """A -p rule's value as the node gets it: YAML, as rclpy reads it, and a number in exponent form (1e-8,
-    which rcl reads as a double and PyYAML's YAML 1.1 as a string)."""
-    value = parameter_value_to_python(get_parameter_value(raw))
-    if isinstance(value, str):
-        try:
-            return float(raw)
-        except ValueError:
-            pass
-    return value
+    """A -p rule's value as rcl types it: YAML, with a number in exponent form (1e-8, also inside a list) a
+    double, which PyYAML's YAML 1.1 reads as a string."""
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        return raw
 
-
-WILDCARDS = ('', '/**', '*')   # a -p rule's node part that means every node
+    def number(v):
+        if isinstance(v, str):
+            try:
+                return float(v)
+            except ValueError:
+                return v
+        return v
+    return [number(v) for v in value] if isinstance(value, list) else number(value)
 
 
 def rules(argv) -> list:

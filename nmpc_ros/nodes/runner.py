@@ -43,6 +43,8 @@ def run(make_node, args=None, threads: int = 1) -> int:
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as e:   # rcl's refusal of the --ros-args (RCLError): said without its C source lines
+        if 'Failed to parse' not in str(e) and "Couldn't parse" not in str(e):
+            raise
         print(f'[FATAL] invalid ROS arguments: {rcl_reason(e)}', file=sys.stderr, flush=True)
         return 2
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -56,8 +56,8 @@ def main(argv=None):
     try:   # every refusal as argparse's (usage, the reason, exit 2), before the simulation
         output_file('--out', args.out)
         for option in ('amplitude', 'seconds'):
-            if not getattr(args, option) > 0:
-                raise ValueError(f'--{option}: must be > 0, got {getattr(args, option)}')
+            if not 0 < getattr(args, option) < np.inf:
+                raise ValueError(f'--{option}: must be finite and > 0, got {getattr(args, option)}')
         model = problems.model_of(settings.configured('cartpole'))
         con = Constraint(model, args.coefficients)
         orbit = oscillation(con, args.amplitude)

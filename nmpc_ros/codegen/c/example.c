@@ -21,7 +21,7 @@ static int by_value(const void *a, const void *b) {
     return (d > 0) - (d < 0);
 }
 
-/* 1 if s is a whole number (strtod: nothing left over), stored in *value. */
+/* 1 if all of s is a number (strtod leaves nothing over), stored in *value. */
 static int number(const char *s, double *value) {
     char *end;
     *value = strtod(s, &end);
