@@ -132,21 +132,22 @@ def test_reset_returns_to_initial_state(ros, at_rest):
     assert seconds(first.header.stamp) > before    # sim time keeps running through a reset
 
 
+def push_x(ros, force: float):
+    """Ask sim_node for a push of ``force`` [N] along x."""
+    msg = WrenchStamped()
+    msg.wrench.force.x = force
+    ros.publisher(WrenchStamped, '/sim_node/push').publish(msg)
+
+
 def test_push_moves_cart(ros, at_rest):
-    pub = ros.publisher(WrenchStamped, '/sim_node/push')
-    push = WrenchStamped()
-    push.wrench.force.x = 20.0
-    pub.publish(push)
+    push_x(ros, 20.0)
     at_rest.wait_for_output(r'push on cart: force \[20.0, 0.0, 0.0\] N')
     moved = ros.messages(JointState, STATES, 1, where=lambda m: m.position[0] > 0.05)[0]
     assert moved.velocity[0] > 0 and not any(moved.effort)
 
 
 def test_a_push_too_strong_for_the_model_restarts_it_and_says_so(ros, at_rest):
-    pub = ros.publisher(WrenchStamped, '/sim_node/push')
-    push = WrenchStamped()
-    push.wrench.force.x = 1e12
-    pub.publish(push)
+    push_x(ros, 1e12)
     at_rest.wait_for_output(r'the simulation became unstable at [\d.]+ s .*restarted from the initial state')
     later = ros.messages(JointState, STATES, 5)
     assert all(np.all(np.isfinite(m.position)) for m in later)
