@@ -17,6 +17,8 @@ from nmpc_ros.control import settings
 from nmpc_ros.control.nmpc import NMPC
 from nmpc_ros.control.supervisor import ControlLoop
 
+pytestmark = pytest.mark.slow   # the whole module: its compile takes ~2 min (make test-slow; CI runs it)
+
 STANDARD_HEADERS = {'math.h', 'stdarg.h', 'stdio.h', 'stdlib.h', 'string.h', 'time.h', 'stddef.h', 'stdint.h',
                     'float.h'}
 P = settings.configured('cartpole', solver='rti')

@@ -147,6 +147,7 @@ def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
     second = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
     second.wait_for_output('the planner took the goal 5 s ago and has reported no iteration yet', timeout=30.0)
     assert 'iteration 0' not in second.output and second.proc.poll() is None, second.output
+    planner.proc.kill()   # (a SIGINT waits for the slowed solve: ~20 s of teardown)
 
 
 def test_simulator_killed_and_restarted(ros, spawn):
