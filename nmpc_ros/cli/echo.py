@@ -19,8 +19,8 @@ def run(args) -> int:
 
 
 def _echo(node, args, limit: int) -> int:
-    end = time.monotonic() + (args.timeout or float('inf'))
-    wait = min(args.wait, args.timeout or float('inf'))
+    timeout = args.timeout or float('inf')   # (0: never)
+    end, wait = time.monotonic() + timeout, min(args.wait, timeout)
     type_name = topic_type(node, args.topic, wait)
     if type_name is None:
         print(f'no publisher on {args.topic} after {wait:g} s', file=sys.stderr)
