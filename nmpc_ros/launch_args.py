@@ -60,11 +60,12 @@ def remappings(ns: str) -> list:
     return [('/clock', f'{ns}/clock')]
 
 
-def node_file(node: str, values: dict) -> str:
-    """Path of a new parameters file giving ``values`` (nested or dotted names) to ``node`` only, a name or
-    a full name /robot1/nmpc_node (left in the temp folder, as launch_ros leaves its own)."""
+def node_file(node: str, values: dict, folder=None) -> str:
+    """Path of a new parameters file in ``folder`` (None: the temp folder) giving ``values`` (nested or dotted
+    names) to ``node`` only, a name or a full name /robot1/nmpc_node. The caller removes it (the launch file
+    leaves it in the temp folder, as launch_ros leaves its own)."""
     prefix = f'nmpc_ros_{node.strip("/").replace("/", "_")}_'
-    with tempfile.NamedTemporaryFile('w', prefix=prefix, suffix='.yaml', delete=False) as f:
+    with tempfile.NamedTemporaryFile('w', prefix=prefix, suffix='.yaml', dir=folder, delete=False) as f:
         yaml.safe_dump({node: {'ros__parameters': config.unflatten(values)}}, f)
         return f.name
 

@@ -7,6 +7,7 @@ unused, and each controller's /diagnostics status carries its namespace. The lau
 argument gives the same command lines (checked on the sim_node it describes).
 """
 import json
+import os
 
 import pytest
 import yaml
@@ -14,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rosproc import cli, run
+from rosproc import cli, run, running
 from test_ros2_lookup import launch_file_nodes, launch_ros_argv
 
 ROBOT_TOPICS = ('joint_states', 'effort_controller/commands', 'clock', 'nmpc_node/predicted_trajectory')
@@ -64,6 +65,19 @@ def test_two_namespaced_cartpoles_balance_without_cross_talk(ros, spawn, tmp_pat
         assert summary['success'] and summary['namespace'] == f'/{ns}', summary
         assert summary['rate_hz'] > 45.0, summary
         assert (tmp_path / f'{ns}_cartpole_setpoint.png').is_file()
+
+
+def test_a_namespaced_launch_removes_the_parameters_files_it_made(tmp_path):
+    """Each node of a namespaced launch gets a parameters file of its own in the temp folder; the launch
+    removes them when its nodes have ended (they had piled up in /tmp, one per node and run)."""
+    temp = tmp_path / 'temp'
+    temp.mkdir()
+    with running(cli('launch', '--namespace', 'robot4', '--nodes', 'sim', '--duration', 2), cwd=tmp_path,
+                 env={**os.environ, 'TMPDIR': str(temp)}) as p:
+        p.wait_for_output(r'\[sim_node\] .*timestep', timeout=30.0)
+        assert [f.name for f in temp.glob('nmpc_ros_robot4_sim_node_*.yaml')], list(temp.iterdir())
+        assert p.wait(timeout=30.0) == 0, p.output
+    assert not list(temp.iterdir()), list(temp.iterdir())
 
 
 @pytest.mark.parametrize('namespace', ['1robot', 'robot 1', 'robot1/', 'robot-1'])

@@ -175,9 +175,11 @@ def start_nodes(args, nodes: list, settings: dict, ns: str) -> list:
     if not ns:
         return processes.start(args.robot, nodes, args.params, settings)
     ros_args = ['-r', f'__ns:={ns}'] + [a for old, new in launch_args.remappings(ns) for a in ('-r', f'{old}:={new}')]
-    return [processes.NodeProcess(n, processes.node_argv(
-        n, [launch_args.node_file(f'{ns}/{n}', node_settings(args.robot, n, args.params, settings))], {}) + ros_args)
-        for n in nodes]
+    procs = []
+    for n in nodes:
+        file = launch_args.node_file(f'{ns}/{n}', node_settings(args.robot, n, args.params, settings))
+        procs.append(processes.NodeProcess(n, processes.node_argv(n, [file], {}) + ros_args, files=[file]))
+    return procs
 
 
 def launch_settings(args):

@@ -34,10 +34,11 @@ def executable(name: str) -> str:
 
 
 class NodeProcess:
-    """One node process whose output is copied line by line with a ``[name]`` prefix."""
+    """One node process whose output is copied line by line with a ``[name]`` prefix; ``files`` (paths made
+    for it, e.g. its parameters file) are removed once it has ended."""
 
-    def __init__(self, name: str, argv: list):
-        self.name = name
+    def __init__(self, name: str, argv: list, files=()):
+        self.name, self.files = name, list(files)
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                      bufsize=1, start_new_session=True)
         self.stopping = False
@@ -69,6 +70,9 @@ class NodeProcess:
                 return self.proc.wait()
         finally:
             self.reader.join(timeout=1.0)
+            if self.proc.poll() is not None:
+                for f in self.files:
+                    Path(f).unlink(missing_ok=True)
 
 
 def node_argv(executable_name: str, params_files: list, overrides: dict) -> list:
