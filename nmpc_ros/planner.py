@@ -22,6 +22,8 @@ SCHEMA = problems.PROBLEM_SCHEMA + ddp_planning.SCHEMA + flatness.SCHEMA + [
     Param('knots', 'int', 50, 'default number of intervals N'),
     Param('max_knots', 'int', 400, 'largest N a request may ask for'),
     Param('horizon', 'float', 2.0, 'default final time [s] (fixed-time requests)', positive),
+    Param('max_horizon', 'float', 60.0, 'longest final time a request may ask for [s] (N intervals over hours '
+          'solve, but no transcription is accurate over them)', positive),
     Param('free_final_time', 'bool', False, 'by default optimize the final time too, within time_bounds'),
     Param('time_bounds', 'floats', [], '[T_min, T_max] [s] allowed for a free final time ([] = fixed time only)'),
     Param('start', 'floats', None, 'default initial state, state order'),
@@ -76,6 +78,10 @@ class Planner:
         tb = params['time_bounds']
         if tb and not (len(tb) == 2 and 0 < tb[0] < tb[1] < np.inf):
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
+        if not params['horizon'] <= params['max_horizon']:
+            raise ParameterError(f'horizon: must be <= max_horizon = {params["max_horizon"]} s, got {params["horizon"]}')
+        if tb and tb[-1] > params['max_horizon']:
+            raise ParameterError(f'time_bounds: T_max must be <= max_horizon = {params["max_horizon"]} s, got {tb}')
         if params['max_knots'] < MIN_KNOTS:
             raise ParameterError(f'max_knots: must be >= {MIN_KNOTS}, got {params["max_knots"]}')
         if not MIN_KNOTS <= params['knots'] <= params['max_knots']:
@@ -190,9 +196,9 @@ class Planner:
             raise PlanRequestError(f'knots: {knots} is out of range [{MIN_KNOTS}, {p["max_knots"]}]')
         configured_time = horizon is None or horizon == 0
         horizon = p['horizon'] if configured_time else float(horizon)
-        if not np.isfinite(horizon) or horizon < 0:
-            raise PlanRequestError(f'horizon: must be > 0 s (0 = the configured {p["robot"]} horizon, '
-                                   f'{p["horizon"]} s); got {horizon}')
+        if not 0 <= horizon <= p['max_horizon']:
+            raise PlanRequestError(f'horizon: must be in (0, max_horizon = {p["max_horizon"]}] s (0 = the configured '
+                                   f'{p["robot"]} horizon, {p["horizon"]} s); got {horizon}')
         if not 0 <= dense_samples <= MAX_DENSE:
             raise PlanRequestError(f'dense_samples: must be within [0, {MAX_DENSE}], got {dense_samples}')
         if method == flatness.METHOD:  # horizon 0 there: as fast as the limits allow, waypoints' own times
@@ -224,9 +230,10 @@ class Planner:
             return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
                         False, f'{p["solver"]}: {e}')
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
+        outside = problems.outside_bounds(self.model, start, *self.x_bounds)  # (allowed: a plan may lead back in)
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '
-                   f'after {traj.iterations} iterations')
+                   f'after {traj.iterations} iterations' + (f'; the start is {outside}' if outside else ''))
         dense = traj.dense(dense_samples) if ok and dense_samples > 0 else None
         return Plan(p['robot'], method, traj, bool(ok), message, dense)
 

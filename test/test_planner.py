@@ -1,4 +1,6 @@
 """The planner core: the shipped problems, every method and solver, warm starts, request validation."""
+import re
+
 import numpy as np
 import pytest
 
@@ -86,8 +88,9 @@ def test_dense_samples_follow_the_method_interpolation(cartpole_planner):
     (dict(start=[0, np.nan, 0, 0]), 'start: must be finite'),
     (dict(goal=[1, 2, 3]), 'goal: needs 4 values'),
     (dict(goal=[1, np.inf, 0, 0]), 'goal: must be finite or NaN'),
-    (dict(horizon=-1.0), 'horizon: must be > 0'),
-    (dict(horizon=float('nan')), 'horizon: must be > 0'),
+    (dict(horizon=-1.0), 'horizon: must be in'),
+    (dict(horizon=float('nan')), 'horizon: must be in'),
+    (dict(horizon=1e9), 'horizon: must be in (0, max_horizon = 60.0] s'),
     (dict(free_final_time=True), 'cartpole has no time_bounds'),
     (dict(robot='lander'), 'this planner plans for cartpole, not lander'),
     (dict(method='collocation'), "method: unknown 'collocation'"),
@@ -96,7 +99,7 @@ def test_dense_samples_follow_the_method_interpolation(cartpole_planner):
     (dict(dense_samples=-1), 'dense_samples'),
 ])
 def test_malformed_requests_are_refused_with_a_reason(cartpole_planner, request_, words):
-    with pytest.raises(planner.PlanRequestError, match=words.replace('(', r'\(')):
+    with pytest.raises(planner.PlanRequestError, match=re.escape(words)):
         cartpole_planner.plan(**request_)
 
 
@@ -152,6 +155,19 @@ def test_bad_configuration_is_refused_at_start_up():
         planner.Planner(config.validate(planner.SCHEMA, dict(values, Q=[1.0])))
     with pytest.raises(config.ParameterError, match='start: needs 4 values'):
         planner.Planner(config.validate(planner.SCHEMA, dict(values, start=[0.0])))
+    with pytest.raises(config.ParameterError, match=re.escape('horizon: must be <= max_horizon = 1.5 s, got 2.0')):
+        planner.Planner(config.validate(planner.SCHEMA, dict(values, max_horizon=1.5)))
+    with pytest.raises(config.ParameterError, match=re.escape('time_bounds: T_max must be <= max_horizon = 5.0 s')):
+        planner.Planner(config.validate(planner.SCHEMA, dict(values, max_horizon=5.0, time_bounds=[1.0, 6.0])))
+
+
+def test_a_failed_plan_from_a_start_outside_the_state_bounds_says_so(cartpole_planner):
+    """A start beyond the bounds is planned (a plan may lead back inside); when none is found, the answer
+    names the bound the start breaks."""
+    plan = cartpole_planner.plan(start=[3.0, 0.0, 0.0, 0.0], knots=20)
+    assert not plan.success and plan.message.endswith(
+        'the start is outside the state bounds (state_lower/state_upper): slider 3 not in [-2, 2]'), plan.message
+    assert cartpole_planner.plan(knots=20).message.startswith('hermite_simpson, N = 20: cost')
 
 
 def test_prepare_loads_a_cached_jit_solver_and_leaves_a_compile_to_the_first_request(tmp_path, monkeypatch, capfd):

@@ -60,7 +60,7 @@ def test_cli_service_mode_gives_the_same_json(ros, planner_proc, tmp_path):
     (dict(horizon=2.0, start=[0.0, 0.0]), 'start: needs 4 values'),
     (dict(horizon=2.0, goal=[float('nan')] * 3), 'goal: needs 4 values'),
     (dict(horizon=2.0, start=[0.0, float('nan'), 0.0, 0.0]), 'start: must be finite'),
-    (dict(horizon=-1.0), 'horizon: must be > 0'),
+    (dict(horizon=-1.0), 'horizon: must be in (0, max_horizon'),
     (dict(free_final_time=True), 'cartpole has no time_bounds'),
     (dict(robot='lander'), 'plans for cartpole, not lander'),
     (dict(horizon=2.0, method='spline'), "unknown 'spline'"),
@@ -151,7 +151,7 @@ def seconds_of(duration):
     (['--knots', 1], 'knots: 1 is out of range'),
     (['--knots', -5], "knots: must be within [2, the planner's max_knots], got -5"),   # (the request's uint32)
     (['--knots', 5000000000], "knots: must be within [2, the planner's max_knots], got 5000000000"),
-    (['--horizon', -1], 'horizon: must be > 0'),
+    (['--horizon', -1], 'horizon: must be in (0, max_horizon'),
     (['--start', 1, 2], 'start: needs 4 values'),
     (['--robot', 'lander'], 'this planner plans for cartpole, not lander'),
 ])
