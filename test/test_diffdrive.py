@@ -3,6 +3,7 @@ nmpc_node on /odom, and the figure-eight tracked in closed loop (sim + planner +
 import json
 import math
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -11,7 +12,7 @@ from nav_msgs.msg import Odometry
 from nmpc_interfaces.srv import PlanTrajectory
 
 from nmpc_ros.config import config_dir
-from rosproc import QUERY_RESEND_S, Process, cli, node_argv
+from rosproc import QUERY_RESEND_S, Process, cli, node_argv, run
 from sim_node.sim import CommandError, Simulator
 
 YAML = config_dir() / 'diffdrive.yaml'
@@ -115,6 +116,17 @@ def test_planner_service_plans_by_flatness_and_refuses_bad_routes(ros, spawn):
                    PlanTrajectory.Request(goal=[2.0, 1.0, 0.0, 1.0, 4.0, 1.0, 0.0, 2.0], method='flatness'),
                    timeout=30.0, resend=QUERY_RESEND_S)
     assert not bad.success and 'waypoint 2 at [1.0, 0.0] coincides with waypoint 1' in bad.message
+
+
+
+def test_the_plan_plot_has_no_velocity_panel_for_the_kinematic_base(tmp_path):
+    """`nmpc-ros plan --plot`: positions and controls for the diff-drive (its states are all positions; the
+    velocity panel was drawn empty), positions, velocities and controls for the cart-pole."""
+    for robot, height in (('diffdrive', 586), ('cartpole', 880)):   # [px]: 2 or 3 panels of 8/3 in at 110 dpi
+        png = tmp_path / f'{robot}.png'
+        r = run(cli('plan', '--robot', robot, '--plot', png), timeout=120.0)
+        assert r.returncode == 0, r.stderr
+        assert plt.imread(png).shape[:2] == (height, 880), (robot, plt.imread(png).shape)
 
 
 # -- nmpc_node on /odom ----------------------------------------------------------------------------
