@@ -73,6 +73,24 @@ def flatten(tree: dict, prefix: str = '') -> dict:
     return flat
 
 
+def typed(raw: str):
+    """A -p rule's value as rcl types it: YAML, with a number in exponent form (1e-8, also inside a list) a
+    double, which PyYAML's YAML 1.1 reads as a string."""
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        return raw
+
+    def number(v):
+        if isinstance(v, str):
+            try:
+                return float(v)
+            except ValueError:
+                return v
+        return v
+    return [number(v) for v in value] if isinstance(value, list) else number(value)
+
+
 def _load(path) -> dict:
     with open(path) as f:
         return yaml.safe_load(f) or {}

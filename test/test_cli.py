@@ -141,6 +141,7 @@ def test_launch_fails_when_a_node_dies(spawn, tmp_path):
 
 @pytest.mark.parametrize('args, words', [
     (['--set', 'sim_node.publish_rate=abc'], "sim_node: invalid parameters: publish_rate: must be a number, got 'abc'"),
+    (['--set', 'nmpc_node.setpoint=[1,'], "setpoint: must be a list of numbers, got '[1,'"),   # (not YAML: a traceback)
     (['--set', 'nmpc_node.rate=-1'], 'nmpc_node: invalid parameters: rate: must be > 0'),
     (['--set', 'simnode.publish_rate=50'], 'no node named simnode'),
     (['--set', 'planner_node.solver_options.ipoptt.max_iter=5'], 'solver_options: no section ipoptt'),

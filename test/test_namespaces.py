@@ -67,15 +67,18 @@ def test_two_namespaced_cartpoles_balance_without_cross_talk(ros, spawn, tmp_pat
         assert (tmp_path / f'{ns}_cartpole_setpoint.png').is_file()
 
 
-def test_a_namespaced_launch_removes_the_parameters_files_it_made(tmp_path):
-    """Each node of a namespaced launch gets a parameters file of its own in the temp folder; the launch
-    removes them when its nodes have ended (they had piled up in /tmp, one per node and run)."""
+def test_a_namespaced_launch_removes_the_parameters_files_it_made(ros, tmp_path):
+    """Each node of a namespaced launch gets a parameters file of its own in the temp folder, with the
+    --set values typed as rcl types a -p (1e2 a double: it was written as the string '1e2' and refused);
+    the launch removes the files when its nodes have ended (they had piled up in /tmp, one per node and
+    run)."""
     temp = tmp_path / 'temp'
     temp.mkdir()
-    with running(cli('launch', '--namespace', 'robot4', '--nodes', 'sim', '--duration', 2), cwd=tmp_path,
-                 env={**os.environ, 'TMPDIR': str(temp)}) as p:
+    with running(cli('launch', '--namespace', 'robot4', '--nodes', 'sim', '--duration', 4,
+                     '--set', 'sim_node.publish_rate=1e2'), cwd=tmp_path, env={**os.environ, 'TMPDIR': str(temp)}) as p:
         p.wait_for_output(r'\[sim_node\] .*timestep', timeout=30.0)
         assert [f.name for f in temp.glob('nmpc_ros_robot4_sim_node_*.yaml')], list(temp.iterdir())
+        assert ros.parameters('robot4/sim_node', ['publish_rate']) == {'publish_rate': 100.0}
         assert p.wait(timeout=30.0) == 0, p.output
     assert not list(temp.iterdir()), list(temp.iterdir())
 

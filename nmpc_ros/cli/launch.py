@@ -77,7 +77,7 @@ def add_parser(sub):
 
 def overrides(settings: list, mode) -> dict:
     """{node: {param: value}} from NODE.PARAM=VALUE strings (and the mode for the controller); values stay
-    text, which ROS reads as YAML (see ``typed``)."""
+    text, which ROS reads as YAML (see ``config.typed``)."""
     out = {'nmpc_node': {'mode': mode}} if mode else {}
     for s in settings:
         key, sep, value = s.partition('=')
@@ -86,11 +86,6 @@ def overrides(settings: list, mode) -> dict:
             raise ValueError(f'--set needs NODE.PARAM=VALUE, got {s!r}')
         out.setdefault(node, {})[param] = value
     return out
-
-
-def typed(values: dict) -> dict:
-    """Override values as ROS reads them (YAML): '1.2' -> 1.2, '[hinge]' -> ['hinge']."""
-    return {k: yaml.safe_load(v) if isinstance(v, str) else v for k, v in values.items()}
 
 
 def pushes(specs: list, duration: float) -> list:
@@ -121,7 +116,7 @@ def node_settings(robot: str, node: str, params_files, settings: dict) -> dict:
     values = {}
     for path in [config.robot_file(robot)] + list(params_files):
         values.update(config.node_values(path, node))
-    values.update(typed(settings.get(node, {})))
+    values.update({k: config.typed(v) if isinstance(v, str) else v for k, v in settings.get(node, {}).items()})
     return values
 
 

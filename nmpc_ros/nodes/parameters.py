@@ -2,10 +2,9 @@
 import math
 import sys
 
-import yaml
 from rcl_interfaces.msg import ParameterDescriptor
 
-from ..config import ParameterError, validate
+from ..config import ParameterError, typed, validate
 
 # Declared by rclpy itself or by ROS tooling, never by our schemas.
 ROS_OWN = ('use_sim_time', 'start_type_description_service', 'qos_overrides.')
@@ -61,24 +60,6 @@ def shadowed(name: str, namespace: str, argv, values: dict) -> list:
             reasons.append(f'-p {node}:{param}:={raw} does not take effect: {fqn} has {param}: {values[param]!r} '
                            '(rcl drops a -p rule whose type differs from the params file\'s entry)')
     return reasons
-
-
-def typed(raw: str):
-    """A -p rule's value as rcl types it: YAML, with a number in exponent form (1e-8, also inside a list) a
-    double, which PyYAML's YAML 1.1 reads as a string."""
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError:
-        return raw
-
-    def number(v):
-        if isinstance(v, str):
-            try:
-                return float(v)
-            except ValueError:
-                return v
-        return v
-    return [number(v) for v in value] if isinstance(value, list) else number(value)
 
 
 def rules(argv) -> list:
