@@ -230,7 +230,10 @@ def test_video_is_refused_before_anything_starts_when_rendering_cannot_work(tmp_
     (['codegen', '--out', 'afile'], "--out: 'afile' is a file"),
     (['roa', '--robot', 'pendulum', '--plot', 'nodir/r.png'], '--plot: no folder '),
     (['lqr-tree', '--robot', 'pendulum', '--out', 'nodir/t.npz'], '--out: no folder '),
-    (['launch', '--duration', 2, '--push', '5:10'], '--push 5:10: needs a time in [0, --duration 2) s'),  # never
+    (['launch', '--duration', 2, '--push', '5:10'], '--push 5:10: needs a time in [0, 2) s of sim time after the '
+     'first command (--duration 2 s at real_time_factor 1)'),  # never
+    (['launch', '--duration', 6, '--push', '4:10', '--set', 'sim_node.real_time_factor=0.5'],
+     '--push 4:10: needs a time in [0, 3) s of sim time'),  # (sim time, at half the wall time's pace)
     (['launch', '--push=-1:5'], '--push -1:5: needs a time >= 0 s'),
     (['launch', '--nodes', 'planner', '--push', '1:5'], '--push: pushes the simulated robot'),
 ])

@@ -88,17 +88,20 @@ def overrides(settings: list, mode) -> dict:
     return out
 
 
-def pushes(specs: list, duration: float) -> list:
+def pushes(specs: list, duration: float, real_time_factor: float) -> list:
     """[(sim time [s] after the first command, force x [N])] from TIME:FX strings, in time order; a time
-    before 0 or (with a ``duration`` > 0) not before its end, or a force not finite, is refused."""
+    before 0 or not before the run's end in sim time (``duration`` [s, wall] x ``real_time_factor``; either
+    0: no end), or a force not finite, is refused."""
     try:
         schedule = sorted((float(t), float(f)) for t, f in (s.split(':') for s in specs))
     except ValueError:
         raise ValueError(f'--push needs TIME:FX (seconds:newtons), got {specs}') from None
+    end = duration * real_time_factor or np.inf
     for t, f in schedule:
-        if not (0 <= t < (duration or np.inf) and np.isfinite(f)):
-            raise ValueError(f'--push {t:g}:{f:g}: needs a time in [0, --duration {duration:g}) s after the first '
-                             'command and a finite force' if duration else
+        if not (0 <= t < end and np.isfinite(f)):
+            raise ValueError(f'--push {t:g}:{f:g}: needs a time in [0, {end:g}) s of sim time after the first '
+                             f'command (--duration {duration:g} s at real_time_factor {real_time_factor:g}) and a '
+                             'finite force' if end < np.inf else
                              f'--push {t:g}:{f:g}: needs a time >= 0 s after the first command and a finite force')
     return schedule
 
@@ -220,7 +223,8 @@ def start_recorded(args, settings: dict, ns: str, what: dict, stop):
 def run(args) -> int:
     ns = launch_args.namespace(args.namespace)
     nodes, settings, what = launch_settings(args)
-    schedule = pushes(args.push, args.duration)
+    rtf = node_settings(args.robot, 'sim_node', args.params, settings).get('real_time_factor', 1.0)
+    schedule = pushes(args.push, args.duration, rtf)
     with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:
