@@ -242,7 +242,8 @@ def run(args) -> int:
             def on_tick():
                 if recorder and not recorder.acting and time.monotonic() >= next_note[0]:
                     next_note[0] += WAITING_NOTE_S
-                    print(f'[launch] no command from the controller yet; its status: {recorder.status()}',
+                    print('[launch] no non-zero command from the controller yet (starting or holding, it sends '
+                          f'zeros); its status: {recorder.status()}',
                           file=sys.stderr, flush=True)
                 if activation:
                     activation.step()

@@ -127,7 +127,7 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None,
             if not began and ready():
                 began, start_time = True, now
             if not began and now - start_time > prepare_timeout:
-                print(f'[launch] no command from the controller within {prepare_timeout:.0f} s; stopping',
+                print(f'[launch] no non-zero command from the controller within {prepare_timeout:.0f} s; stopping',
                       file=sys.stderr)
                 timed_out = True
                 break
