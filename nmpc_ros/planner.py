@@ -141,6 +141,15 @@ class Planner:
             self._solvers[key] = solver
         return self._solvers[key]
 
+    def interrupt(self):
+        """From any thread: a running solve ends, with success False: a fatrop solve at once (its child
+        process killed), an ipopt or sqpmethod solve at its next iteration; iLQR/DDP's are not stopped."""
+        for solver in list(self._solvers.values()):
+            if isinstance(getattr(solver, 'solver', None), SolverProcess):
+                solver.solver.interrupt()
+            if getattr(solver, 'progress', None) is not None:
+                solver.progress.cancel()
+
     def check_options(self):
         """ParameterError if the configured solver refuses its solver_options: its solver for the defaults'
         problem is built (kept for prepare; not a JIT one that is not in the cache: that is checked when the

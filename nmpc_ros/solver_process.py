@@ -15,6 +15,7 @@ import ctypes
 import os
 import signal
 import socket
+import threading
 from multiprocessing.connection import Connection
 
 import casadi as ca
@@ -38,6 +39,7 @@ class SolverProcess:
     def __init__(self, function, deadline: float):
         self.function, self.deadline = function, deadline
         self._pid, self._conn, self._stats = None, None, {}
+        self._lock = threading.Lock()   # the child's pid: killed by interrupt() from another thread
 
     def __call__(self, **args) -> dict:
         if self._pid is None:
@@ -61,11 +63,19 @@ class SolverProcess:
 
     def close(self):
         """Kill the child, if any (the next call forks a new one)."""
-        if self._pid is not None:
-            os.kill(self._pid, signal.SIGKILL)
-            os.waitpid(self._pid, 0)
-            self._conn.close()
-            self._pid, self._conn = None, None
+        with self._lock:
+            if self._pid is not None:
+                os.kill(self._pid, signal.SIGKILL)
+                os.waitpid(self._pid, 0)
+                self._conn.close()
+                self._pid, self._conn = None, None
+
+    def interrupt(self):
+        """From any thread: kill the child, so that a call running meanwhile ends at once (SolveAbandoned);
+        the calling thread reaps it."""
+        with self._lock:
+            if self._pid is not None:
+                os.kill(self._pid, signal.SIGKILL)
 
     __del__ = close  # a solver dropped without close() (e.g. a test's controller) takes its child along
 

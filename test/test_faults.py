@@ -139,7 +139,9 @@ def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ro
 
 
 def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
-    """plan --service whose goal waits behind a slow solve says so after 5 s instead of printing nothing."""
+    """plan --service whose goal waits behind a slow solve says so after 5 s instead of printing nothing.
+    Ctrl-C to the planner then stops the running solve and refuses the waiting goal: it exits within
+    seconds (it had waited for the slowed solve, ~20 s)."""
     planner = spawn(node_argv('planner_node', CARTPOLE_YAML), env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='1.0'))
     planner.wait_for_output('ready: ', timeout=30.0)
     first = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
@@ -147,7 +149,10 @@ def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
     second = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
     second.wait_for_output('the planner took the goal 5 s ago and has reported no iteration yet', timeout=30.0)
     assert 'iteration 0' not in second.output and second.proc.poll() is None, second.output
-    planner.proc.kill()   # (a SIGINT waits for the slowed solve: ~20 s of teardown)
+    started = time.monotonic()
+    assert planner.interrupt(timeout=10.0) == 0, planner.output
+    assert 'planner stopping: the node is shutting down' in planner.output, planner.output
+    assert time.monotonic() - started < 5.0   # (an iteration of the slowed solve takes 1 s)
 
 
 def test_simulator_killed_and_restarted(ros, spawn):

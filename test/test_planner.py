@@ -1,5 +1,7 @@
 """The planner core: the shipped problems, every method and solver, warm starts, request validation."""
 import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -159,6 +161,23 @@ def test_bad_configuration_is_refused_at_start_up():
         planner.Planner(config.validate(planner.SCHEMA, dict(values, max_horizon=1.5)))
     with pytest.raises(config.ParameterError, match=re.escape('time_bounds: T_max must be <= max_horizon = 5.0 s')):
         planner.Planner(config.validate(planner.SCHEMA, dict(values, max_horizon=5.0, time_bounds=[1.0, 6.0])))
+
+
+def test_interrupt_stops_a_running_ipopt_solve_at_its_next_iteration():
+    """Planner.interrupt from another thread (planner_node stopping): the solve ends with success False;
+    the next one solves in full."""
+    pl = planner_for('cartpole')
+    iterations = []
+
+    def slow(iteration, *_):
+        iterations.append(iteration)
+        time.sleep(0.1)
+        return False
+
+    threading.Timer(0.5, pl.interrupt).start()
+    plan = pl.plan(knots=20, listener=slow)
+    assert not plan.success and 'User_Requested_Stop' in plan.message and len(iterations) < 10, plan.message
+    assert pl.plan(knots=20, listener=slow).success
 
 
 def test_a_failed_plan_from_a_start_outside_the_state_bounds_says_so(cartpole_planner):

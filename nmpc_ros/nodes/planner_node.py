@@ -45,7 +45,7 @@ FEEDBACK_WAIT_S = 1.0    # [s] a goal's solve waits at most this for a subscribe
 
 
 class Busy(Exception):
-    """A request that found MAX_WAITING requests already waiting for the solver."""
+    """A request the planner does not take: MAX_WAITING requests already wait for the solver, or it stops."""
 
 
 class PlannerNode(ConfiguredNode):
@@ -67,6 +67,7 @@ class PlannerNode(ConfiguredNode):
         self.reporter = threading.Thread(target=lambda: (self._prepare(), self._publish_reports()),
                                          name='planner_reports', daemon=True)
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
+        self.stopping = threading.Event()   # set by close(): a running solve stops, waiting requests are refused
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.feedback_topic = self.resolve_topic_name('~/plan_trajectory') + '/_action/feedback'
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
@@ -135,6 +136,8 @@ class PlannerNode(ConfiguredNode):
         joints = self.planner.model.joint_names
         try:
             with self._turn():
+                if self.stopping.is_set():
+                    raise Busy('planner stopping: the node is shutting down')
                 if listener is not None:
                     self._await_feedback_reader()
                 plan = self.planner.plan(start=list(req.start), goal=list(req.goal), horizon=req.horizon,
@@ -206,6 +209,12 @@ class PlannerNode(ConfiguredNode):
         self.diag_pub.publish(diagnostics(self.status_name('plan_trajectory'), level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
+
+    def interrupt(self):
+        """At a stop: the running solve ends (Planner.interrupt) and the waiting requests are refused, so that
+        the stop does not wait for them."""
+        self.stopping.set()
+        self.planner.interrupt()
 
     def close(self):
         """The reports still due, then the action server: destroyed with the node, its pending futures

@@ -3,7 +3,8 @@
 rclpy's own signal handler would shut the context down while callbacks and node threads still run (their
 publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
-sees it and stops the node in order: its threads (``close``), the executor, the node, the context.
+sees it and stops the node in order: its long callbacks (``interrupt``), its threads (``close``), the
+executor, the node, the context.
 
 A callback that does not return (a solve stuck in C code) would keep that loop from ever seeing the flag,
 and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
@@ -75,6 +76,8 @@ def run(make_node, args=None, threads: int = 1) -> int:
         pass
     finally:
         finishing.set()
+        if hasattr(node, 'interrupt'):  # nodes whose callbacks can run long (a solve) end them first
+            node.interrupt()
         _drain(executor)
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
@@ -126,7 +129,7 @@ def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.E
 
 def _teardown(node):
     """What the main thread's ``finally`` does, for a node whose main thread is stuck in a callback."""
-    for part in ('close', 'destroy_node'):
+    for part in ('interrupt', 'close', 'destroy_node'):
         try:
             getattr(node, part, lambda: None)()
         except Exception as e:  # a half-stopped node: go on to the rest
@@ -135,5 +138,6 @@ def _teardown(node):
 
 
 def main_for(make_node, threads: int = 1):
-    """A console-script entry point for ``make_node`` (a node class; an optional ``close()`` stops its threads)."""
+    """A console-script entry point for ``make_node`` (a node class; an optional ``interrupt()`` ends its
+    long-running callbacks, an optional ``close()`` stops its threads)."""
     return lambda: sys.exit(run(make_node, sys.argv, threads))
