@@ -172,6 +172,8 @@ def test_weights_change_without_rebuilding_the_solver():
         loop.set_weights('Q', [-1.0, 0, 0, 0])
     with pytest.raises(ValueError, match='needs 4 values'):
         loop.set_weights('Q', [1.0])
+    loop.set_weights('R', [])   # [] = zeros, as at start-up
+    assert loop.nmpc.ocp.weights.get('R').tolist() == [0.0]
     with pytest.raises(ValueError, match='setpoint mode only'):
         safe_loop(mode='tvlqr').set_setpoint([0, np.pi, 0, 0])
 

@@ -344,6 +344,9 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful
     assert horizon_end(ros, upright) == pytest.approx(0.5, abs=0.1)
     assert set_parameter(ros, 'R', [0.5]).successful
+    # a parameter whose default is [] is declared too (ros2 param list shows it), and [] sets it back
+    assert ros.parameters('nmpc_node', ['fuel']) == {'fuel': []}
+    assert set_parameter(ros, 'fuel', [0.1]).successful and set_parameter(ros, 'fuel', []).successful
     refused = set_parameter(ros, 'rate', 10.0)
     assert not refused.successful and 'rate is read-only' in refused.reason and 'setpoint' in refused.reason
     wrong = set_parameter(ros, 'Q', [1.0])

@@ -169,3 +169,14 @@ def test_cli_shows_the_progress_of_a_long_plan(ros, planner_proc):
     r = run(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0), timeout=60.0)
     assert r.returncode == 0 and 'iteration 0: objective' in r.stderr and 'constraint violation' in r.stderr, \
         r.stderr
+
+
+def test_an_empty_list_in_a_params_file_is_taken(ros, tmp_path):
+    """`time_bounds: []` (its default, written out): rcl reads an empty list as a value of no type, and
+    rclpy's automatic declaration refused it for the whole node ([FATAL] "Cannot declare a statically
+    typed parameter with default value of type PARAMETER_NOT_SET"); it is [] now."""
+    extra = tmp_path / 'empty.yaml'
+    extra.write_text('planner_node:\n  ros__parameters:\n    time_bounds: []\n')
+    with running(node_argv('planner_node', CARTPOLE_YAML, None, '--params-file', extra)) as p:
+        p.wait_for_output('planning for cartpole', timeout=30.0)
+        assert ros.parameters('planner_node', ['time_bounds']) == {'time_bounds': []}

@@ -134,15 +134,19 @@ class ControlLoop:
         self.nmpc.set_options(change, done)
 
     def set_weights(self, name: str, values):
-        """Change the NMPC cost weight ``name`` (Q, R, Qf or fuel; diagonal, >= 0) from the next step on,
-        without rebuilding the solver (the weights are NLP parameters). Raises ValueError."""
+        """Change the NMPC cost weight ``name`` (Q, R, Qf or fuel; diagonal, >= 0; [] = zeros, as at start-up)
+        from the next step on, without rebuilding the solver (the weights are NLP parameters). Raises
+        ValueError."""
         if self.nmpc is None:
             raise ValueError(f'{name} weighs the NMPC cost; {self.mode} mode runs no NMPC')
         if np.any(np.asarray(values, float) < 0):
             raise ValueError('weights must be >= 0')
         if name == 'Qf' and 'Qf' not in self.nmpc.ocp.weights.names:
             raise ValueError('the controller was started without a terminal cost; configure Qf at start-up')
-        self.nmpc.ocp.weights.set({name: values})
+        weights = self.nmpc.ocp.weights
+        if len(values) == 0 and name in weights.names:
+            values = np.zeros_like(weights.get(name))
+        weights.set({name: values})
 
     @property
     def needs_plan(self) -> bool:

@@ -25,7 +25,8 @@ class ConfiguredNode(Node):
     FIXED = ()
 
     def __init__(self, name: str, schema):
-        super().__init__(name, allow_undeclared_parameters=True, automatically_declare_parameters_from_overrides=True)
+        super().__init__(name, allow_undeclared_parameters=True)
+        parameters.declare_overrides(self)
         self.p = parameters.load(self, schema)
         self.schema = {p.name: p for p in schema}
         self.live = {}

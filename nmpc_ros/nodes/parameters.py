@@ -3,6 +3,7 @@ import math
 import sys
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
 
 from ..config import ParameterError, typed, validate
 
@@ -10,15 +11,28 @@ from ..config import ParameterError, typed, validate
 ROS_OWN = ('use_sim_time', 'start_type_description_service', 'qos_overrides.')
 
 
+def declare_overrides(node):
+    """Declare each parameter the launch gave ``node`` (params files, -p), as rclpy's
+    automatically_declare_parameters_from_overrides does, but an empty list too: rcl reads ``fuel: []``
+    as a value of no type, which rclpy refused to declare ("Cannot declare a statically typed parameter
+    with default value of type PARAMETER_NOT_SET", for the node as a whole). It is declared as [] here."""
+    given = [(name, [] if p.type_ == Parameter.Type.NOT_SET else p.value,
+              ParameterDescriptor(dynamic_typing=p.type_ == Parameter.Type.NOT_SET))
+             for name, p in node._parameter_overrides.items() if not node.has_parameter(name)]  # (no public reader)
+    node.declare_parameters('', given, ignore_override=True)
+
+
 def load(node, schema) -> dict:
-    """Typed values of ``schema`` for ``node`` (created with automatically_declare_parameters_from_overrides).
+    """Typed values of ``schema`` for ``node`` (its launch's parameters declared: declare_overrides).
 
     Parameters the launch gave are already declared; the rest are declared here with their defaults and
-    descriptions so that ``ros2 param list/describe`` shows them. Raises ParameterError on any problem,
-    also for a command line's ``-p name:=value`` that does not take effect (see shadowed).
+    descriptions so that ``ros2 param list/describe`` shows them (an empty list, whose type rclpy cannot
+    tell, as a byte array: dynamically typed, a list of numbers or names replaces it). Raises
+    ParameterError on any problem, also for a command line's ``-p name:=value`` that does not take effect
+    (see shadowed).
     """
     for p in schema:
-        if p.kind != 'dict' and p.default not in (None, []) and not node.has_parameter(p.name):
+        if p.kind != 'dict' and p.default is not None and not node.has_parameter(p.name):
             node.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.doc, dynamic_typing=True))
     names = node.list_parameters([], 0).names
     values = {n: node.get_parameter(n).value for n in names}
