@@ -5,6 +5,7 @@ rosbag2 folder: metadata.yaml + MCAP, CDR decoding with its own Jazzy type store
 from collections import Counter
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -19,6 +20,7 @@ EXPECTED = {'/joint_states': 'sensor_msgs/msg/JointState', '/clock': 'rosgraph_m
             '/nmpc_node/predicted_trajectory': 'trajectory_msgs/msg/JointTrajectory'}
 
 
+@pytest.mark.slow   # 10-17 s: `make test-slow` (CI runs it)
 def test_launch_records_every_topic_to_a_bag_others_can_read(tmp_path):
     folder = tmp_path / 'run'
     r = run(cli('launch', '--duration', '5', '--bag', folder, '--out', tmp_path), timeout=120.0)

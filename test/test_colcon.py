@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 
 from rosproc import BIN, REPO, node_argv, run, running
 
+pytestmark = pytest.mark.slow   # two colcon builds, 20-75 s (make test-slow; CI runs it)
 COPY_IGNORE = shutil.ignore_patterns('.venv', '.git', 'build', 'install', 'log', 'out', '__pycache__', '*.egg-info',
                                      '.pytest_cache')
 

@@ -23,7 +23,8 @@ from rosproc import CARTPOLE_YAML, Process, cli, node_argv, run
 COMMANDS = '/effort_controller/commands'
 
 
-@pytest.mark.parametrize('mode', ['setpoint', 'track', pytest.param('tvlqr', marks=pytest.mark.slow)])  # slow: `make test-slow`
+@pytest.mark.parametrize('mode', ['setpoint'] + [pytest.param(m, marks=pytest.mark.slow) for m in ('track', 'tvlqr')])
+# (slow: `make test-slow`, CI runs it; make test has track mode's loop in the planner-query test below)
 def test_closed_loop_swings_up_and_balances(ros, tmp_path, mode, record_property):
     """From hanging rest: |theta - pi| < 0.05 within 5 s of the first command and for >= 3 s after, with
     every command on the topic finite and within |u| <= 20 N; the whole final state at the goal (after

@@ -52,6 +52,7 @@ def test_certificate_is_positive_and_holds_on_the_sampled_lyapunov_condition(pen
     assert cert.rho <= first_violation < 1.05 * cert.rho  # and tight: within 5 % of the sampled boundary
 
 
+@pytest.mark.slow   # 10-16 s: `make test-slow` (CI runs it)
 def test_starts_inside_the_certified_set_converge_on_mujoco(pendulum):
     """400 starts here (the CLI runs 10 000)."""
     p, model, lqr, cert = pendulum

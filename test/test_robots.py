@@ -19,8 +19,8 @@ RUNS = {   # robot: launch duration [s] from the first command (its task, and ti
 }
 
 
-@pytest.mark.parametrize('robot', [pytest.param(r, marks=pytest.mark.slow) if r == 'acrobot' else r
-                                   for r in sorted(RUNS)])   # slow: `make test-slow` (CI runs it)
+@pytest.mark.slow   # 15-17 s each: `make test-slow` (CI runs it); make test has the cart-pole's loops
+@pytest.mark.parametrize('robot', sorted(RUNS))
 def test_robot_closes_the_loop(tmp_path, robot, record_property):
     summary = tmp_path / 'summary.json'
     launch = Process(cli('launch', '--robot', robot, '--duration', RUNS[robot], '--out', tmp_path,

@@ -39,8 +39,8 @@ def test_reduced_dynamics_are_the_lagrangian_unactuated_equation():
 
 def test_the_integral_of_motion_is_zero_along_the_orbit(setup):
     con, orbit, _ = setup
-    I = [integral_of_motion(con, th, w, orbit.theta0, 0.0, points=4001) for th, w in
-         zip(orbit.theta[::20], orbit.dtheta[::20])]
+    I = [integral_of_motion(con, th, w, orbit.theta0, 0.0, points=1001) for th, w in   # (max |I| 4.0e-7 with
+         zip(orbit.theta[::20], orbit.dtheta[::20])]                                    # 501, 1001 and 4001 nodes)
     off = integral_of_motion(con, orbit.theta[5], 1.1 * orbit.dtheta[5], orbit.theta0, 0.0)
     print(f'\nmax |I| on the orbit {np.max(np.abs(I)):.1e} (θ̇_max² {np.max(orbit.dtheta ** 2):.2f}); period '
           f'{orbit.period:.4f} s (linearized: {2 * np.pi * np.sqrt((1.0 - MODEL.params["length"]) / 9.81):.4f} s)')
