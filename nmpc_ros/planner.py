@@ -91,7 +91,7 @@ class Planner:
             raise ParameterError('free_final_time needs time_bounds')
         ocp = problems.build_ocp(self.model, params, terminal_constraint=True)  # checks weights and bounds now
         self.x_bounds = ocp.x_lb, ocp.x_ub
-        self._solvers = {}
+        self._solvers, self.stopped = {}, False
         self.flat = None
         if self.model.name in flatness.FLAT_MODELS:
             try:
@@ -141,14 +141,16 @@ class Planner:
             self._solvers[key] = solver
         return self._solvers[key]
 
-    def interrupt(self):
-        """From any thread: a running solve ends, with success False: a fatrop solve at once (its child
-        process killed), an ipopt or sqpmethod solve at its next iteration; iLQR/DDP's are not stopped."""
+    def stop(self):
+        """From any thread, for good (a node shutting down): the running solve ends with success False (a
+        fatrop solve at once, its child process killed; an ipopt or sqpmethod solve at its next iteration;
+        iLQR/DDP's and a JIT compile run on), and so does every later one (but iLQR/DDP's), before it starts."""
+        self.stopped = True
         for solver in list(self._solvers.values()):
             if isinstance(getattr(solver, 'solver', None), SolverProcess):
-                solver.solver.interrupt()
+                solver.solver.stop()
             if getattr(solver, 'progress', None) is not None:
-                solver.progress.cancel()
+                solver.progress.stop()
 
     def check_options(self):
         """ParameterError if the configured solver refuses its solver_options: its solver for the defaults'
@@ -232,6 +234,8 @@ class Planner:
         T_guess = float(np.mean(p['time_bounds'])) if free else horizon
         guess = self._guess(start, goal, T_guess, solver.transcription.ocp)
         try:
+            if self.stopped and method not in ddp.METHODS:   # (stop() stops the solvers it finds: this may be new)
+                raise SolveAbandoned('the planner was stopped')
             traj = solver.solve(start, T=None if free else horizon, goal_lb=np.where(np.isnan(goal), -np.inf, goal),
                                 goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
                                 guess=guess, **({'listener': listener} if getattr(solver, 'progress', None) else {}))
@@ -239,7 +243,8 @@ class Planner:
             return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
                         False, f'{p["solver"]}: {e}')
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
-        outside = problems.outside_bounds(self.model, start, *self.x_bounds)  # (allowed: a plan may lead back in)
+        # a start outside the bounds is planned (a plan may lead back inside); a failure says so
+        outside = '' if ok else problems.outside_bounds(self.model, start, *self.x_bounds)
         message = (f'{method}, N = {knots}: cost {traj.cost:.6g}, T = {traj.T:.4g} s, {traj.iterations} iterations'
                    if ok else f'{method if method in ddp.METHODS else p["solver"]} did not converge ({traj.status}) '
                    f'after {traj.iterations} iterations' + (f'; the start is {outside}' if outside else ''))

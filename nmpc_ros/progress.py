@@ -23,16 +23,16 @@ class Progress(ca.Callback):
         ca.Callback.__init__(self)
         self.nw, self.ng = nw, ng
         self.lbg = self.ubg = np.zeros(ng)
-        self.listener, self.iteration, self.started, self.cancelled = None, 0, 0.0, False
+        self.listener, self.iteration, self.started, self.stopped = None, 0, 0.0, False
         self.construct(name, {})
 
     def start(self, lbg, ubg, listener):
         self.lbg, self.ubg = np.asarray(lbg, float), np.asarray(ubg, float)
-        self.listener, self.iteration, self.started, self.cancelled = listener, 0, time.perf_counter(), False
+        self.listener, self.iteration, self.started = listener, 0, time.perf_counter()
 
-    def cancel(self):
-        """From any thread: the running solve stops at its next iteration (the next start() clears this)."""
-        self.cancelled = True
+    def stop(self):
+        """From any thread, for good: the running solve and every later one stop at their next iteration."""
+        self.stopped = True
 
     def get_n_in(self):
         return ca.nlpsol_n_out()
@@ -53,8 +53,8 @@ class Progress(ca.Callback):
 
     def eval(self, arg):
         self.iteration += 1
-        if self.cancelled or self.listener is None:  # (nobody asks: no conversions)
-            return [int(self.cancelled)]
+        if self.stopped or self.listener is None:  # (nobody asks: no conversions)
+            return [int(self.stopped)]
         values = dict(zip((ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())), arg))
         g = np.array(values['g']).ravel()
         violation = float(np.max(np.maximum(0.0, np.maximum(self.lbg - g, g - self.ubg)), initial=0.0))

@@ -38,12 +38,15 @@ class SolverProcess:
 
     def __init__(self, function, deadline: float):
         self.function, self.deadline = function, deadline
-        self._pid, self._conn, self._stats = None, None, {}
-        self._lock = threading.Lock()   # the child's pid: killed by interrupt() from another thread
+        self._pid, self._conn, self._stats, self._stopped = None, None, {}, False
+        self._lock = threading.Lock()   # the child's pid: forked, killed and reaped under it (stop: any thread)
 
     def __call__(self, **args) -> dict:
-        if self._pid is None:
-            self._fork()
+        with self._lock:
+            if self._stopped:
+                raise SolveAbandoned('the solver process was stopped')
+            if self._pid is None:
+                self._fork()
         try:
             self._conn.send({k: np.asarray(v, float) for k, v in args.items()})
             answered = self._conn.poll(self.deadline)
@@ -70,10 +73,11 @@ class SolverProcess:
                 self._conn.close()
                 self._pid, self._conn = None, None
 
-    def interrupt(self):
-        """From any thread: kill the child, so that a call running meanwhile ends at once (SolveAbandoned);
-        the calling thread reaps it."""
+    def stop(self):
+        """From any thread, for good: kill the child, so that a call running meanwhile ends at once (the calling
+        thread reaps it), and refuse every later call (SolveAbandoned)."""
         with self._lock:
+            self._stopped = True
             if self._pid is not None:
                 os.kill(self._pid, signal.SIGKILL)
 

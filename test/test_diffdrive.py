@@ -118,7 +118,6 @@ def test_planner_service_plans_by_flatness_and_refuses_bad_routes(ros, spawn):
     assert not bad.success and 'waypoint 2 at [1.0, 0.0] coincides with waypoint 1' in bad.message
 
 
-
 def test_the_plan_plot_has_no_velocity_panel_for_the_kinematic_base(tmp_path):
     """`nmpc-ros plan --plot`: positions and controls for the diff-drive (its states are all positions; the
     velocity panel was drawn empty), positions, velocities and controls for the cart-pole."""

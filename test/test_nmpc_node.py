@@ -348,6 +348,8 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     # a parameter whose default is [] is declared too (ros2 param list shows it), and [] sets it back
     assert ros.parameters('nmpc_node', ['fuel']) == {'fuel': []}
     assert set_parameter(ros, 'fuel', [0.1]).successful and set_parameter(ros, 'fuel', []).successful
+    assert set_parameter(ros, 'R', []).successful   # (R from the robot's file: [] = zeros too)
+    assert set_parameter(ros, 'R', [0.5]).successful
     refused = set_parameter(ros, 'rate', 10.0)
     assert not refused.successful and 'rate is read-only' in refused.reason and 'setpoint' in refused.reason
     wrong = set_parameter(ros, 'Q', [1.0])

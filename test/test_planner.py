@@ -1,7 +1,6 @@
 """The planner core: the shipped problems, every method and solver, warm starts, request validation."""
 import re
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -163,21 +162,25 @@ def test_bad_configuration_is_refused_at_start_up():
         planner.Planner(config.validate(planner.SCHEMA, dict(values, max_horizon=5.0, time_bounds=[1.0, 6.0])))
 
 
-def test_interrupt_stops_a_running_ipopt_solve_at_its_next_iteration():
-    """Planner.interrupt from another thread (planner_node stopping): the solve ends with success False;
-    the next one solves in full."""
+def test_stop_ends_a_running_ipopt_solve_at_its_next_iteration_and_every_later_one():
+    """Planner.stop from another thread (planner_node stopping): the running solve ends with success False
+    at its next iteration; a later one does not start, also on a solver built after the stop."""
     pl = planner_for('cartpole')
     iterations = []
 
-    def slow(iteration, *_):
+    def listener(iteration, *_):
         iterations.append(iteration)
-        time.sleep(0.1)
+        if iteration == 2:
+            stopper = threading.Thread(target=pl.stop)
+            stopper.start()
+            stopper.join()
         return False
 
-    threading.Timer(0.5, pl.interrupt).start()
-    plan = pl.plan(knots=20, listener=slow)
-    assert not plan.success and 'User_Requested_Stop' in plan.message and len(iterations) < 10, plan.message
-    assert pl.plan(knots=20, listener=slow).success
+    plan = pl.plan(knots=20, listener=listener)
+    assert not plan.success and 'User_Requested_Stop' in plan.message and iterations == [0, 1, 2], plan.message
+    for knots in (20, 10):   # (10: a solver the stop did not see)
+        plan = pl.plan(knots=knots)
+        assert not plan.success and plan.message == 'ipopt: the planner was stopped', plan.message
 
 
 def test_a_failed_plan_from_a_start_outside_the_state_bounds_says_so(cartpole_planner):

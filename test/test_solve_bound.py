@@ -104,20 +104,21 @@ def test_solver_process_answers_abandons_and_starts_again():
     assert proc._pid is None
 
 
-def test_interrupt_from_another_thread_ends_a_running_call_at_once():
-    """Planner.interrupt's means (a node stopping during a fatrop solve): the call ends SolveAbandoned, the
-    child reaped by the calling thread; the next call forks a new one."""
+def test_stop_from_another_thread_ends_a_running_call_at_once_and_every_later_one():
+    """Planner.stop's means (a node stopping during a fatrop solve): the call ends SolveAbandoned, the child
+    reaped by the calling thread; a later call is refused without forking."""
     proc = SolverProcess(Sleeper(), deadline=60.0)
     proc(x0=[0.0])
     child = proc._pid
-    threading.Timer(0.3, proc.interrupt).start()
+    threading.Timer(0.3, proc.stop).start()
     started = time.monotonic()
     with pytest.raises(SolveAbandoned, match='died'):
         proc(x0=[30.0])
     assert time.monotonic() - started < 5.0 and not running(child)
-    assert proc(x0=[0.0, 2.0])['x'].tolist() == [0.0, 2.0]
-    proc.close()
-    proc.interrupt()   # (no child: nothing to do)
+    with pytest.raises(SolveAbandoned, match='stopped'):
+        proc(x0=[0.0])
+    assert proc._pid is None
+    proc.stop()   # (again, no child: nothing to do)
 
 
 def running(pid: int) -> bool:

@@ -176,7 +176,11 @@ def start_nodes(args, nodes: list, settings: dict, ns: str) -> list:
     procs = []
     for n in nodes:
         file = launch_args.node_file(f'{ns}/{n}', node_settings(args.robot, n, args.params, settings))
-        procs.append(processes.NodeProcess(n, processes.node_argv(n, [file], {}) + ros_args, files=[file]))
+        try:
+            procs.append(processes.NodeProcess(n, processes.node_argv(n, [file], {}) + ros_args, files=[file]))
+        except BaseException:   # (no such executable: the file is not the process's to remove)
+            Path(file).unlink()
+            raise
     return procs
 
 
@@ -223,8 +227,8 @@ def start_recorded(args, settings: dict, ns: str, what: dict, stop):
 def run(args) -> int:
     ns = launch_args.namespace(args.namespace)
     nodes, settings, what = launch_settings(args)
-    rtf = node_settings(args.robot, 'sim_node', args.params, settings).get('real_time_factor', 1.0)
-    schedule = pushes(args.push, args.duration, rtf)
+    schedule = pushes(args.push, args.duration, node_settings(args.robot, 'sim_node', args.params, settings).get(
+        'real_time_factor', 1.0)) if args.push else []   # (with pushes, check() has checked sim_node's settings)
     with processes.stop_signals() as stop, bag.recording(args.bag):
         recorder, procs = None, []
         try:

@@ -11,13 +11,16 @@ from ..config import ParameterError, typed, validate
 ROS_OWN = ('use_sim_time', 'start_type_description_service', 'qos_overrides.')
 
 
-def declare_overrides(node):
+def declare_overrides(node, schema):
     """Declare each parameter the launch gave ``node`` (params files, -p), as rclpy's
-    automatically_declare_parameters_from_overrides does, but an empty list too: rcl reads ``fuel: []``
-    as a value of no type, which rclpy refused to declare ("Cannot declare a statically typed parameter
-    with default value of type PARAMETER_NOT_SET", for the node as a whole). It is declared as [] here."""
+    automatically_declare_parameters_from_overrides does, but those of ``schema`` dynamically typed (the
+    schema checks their type: a live ``R: []`` must reach that check, not rclpy's "Wrong parameter type"),
+    and an empty list too: rcl reads ``fuel: []`` as a value of no type, which rclpy refused to declare
+    ("Cannot declare a statically typed parameter with default value of type PARAMETER_NOT_SET", for the
+    node as a whole). It is declared as [] here."""
+    ours = {p.name for p in schema}
     given = [(name, [] if p.type_ == Parameter.Type.NOT_SET else p.value,
-              ParameterDescriptor(dynamic_typing=p.type_ == Parameter.Type.NOT_SET))
+              ParameterDescriptor(dynamic_typing=name in ours or p.type_ == Parameter.Type.NOT_SET))
              for name, p in node._parameter_overrides.items() if not node.has_parameter(name)]  # (no public reader)
     node.declare_parameters('', given, ignore_override=True)
 

@@ -67,7 +67,7 @@ class PlannerNode(ConfiguredNode):
         self.reporter = threading.Thread(target=lambda: (self._prepare(), self._publish_reports()),
                                          name='planner_reports', daemon=True)
         self.slow = float(os.environ.get(SLOW_ENV, '0'))
-        self.stopping = threading.Event()   # set by close(): a running solve stops, waiting requests are refused
+        self.stopping = threading.Event()   # set by interrupt(): the solves stop, waiting requests are refused
         self.create_service(PlanTrajectory, '~/plan_trajectory', self.on_plan, callback_group=ReentrantCallbackGroup())
         self.feedback_topic = self.resolve_topic_name('~/plan_trajectory') + '/_action/feedback'
         self.action = ActionServer(self, PlanTrajectoryAction, '~/plan_trajectory', self.on_goal,
@@ -209,12 +209,11 @@ class PlannerNode(ConfiguredNode):
         self.diag_pub.publish(diagnostics(self.status_name('plan_trajectory'), level, message, values,
                                           stamp=self.get_clock().now().to_msg()))
 
-
     def interrupt(self):
-        """At a stop: the running solve ends (Planner.interrupt) and the waiting requests are refused, so that
-        the stop does not wait for them."""
+        """At a stop: the running solve ends (Planner.stop) and the waiting requests are refused, so that the
+        stop does not wait for them."""
         self.stopping.set()
-        self.planner.interrupt()
+        self.planner.stop()
 
     def close(self):
         """The reports still due, then the action server: destroyed with the node, its pending futures

@@ -9,9 +9,9 @@ executor, the node, the context.
 A callback that does not return (a solve stuck in C code) would keep that loop from ever seeing the flag,
 and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
 thread of its own (through ``signal.set_wakeup_fd``, written by the C-level handler at once), which gives
-the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the node itself (``close``,
-node, context) and exits with code 1. A node still being built (its constructor, or a lifecycle configure
-while its ``building`` is true) is not cut short: the main thread stops it once that returns.
+the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the node itself (``interrupt``,
+``close``, node, context) and exits with code 1. A node still being built (its constructor, or a lifecycle
+configure while its ``building`` is true) is not cut short: the main thread stops it once that returns.
 """
 import os
 import re
@@ -77,7 +77,10 @@ def run(make_node, args=None, threads: int = 1) -> int:
     finally:
         finishing.set()
         if hasattr(node, 'interrupt'):  # nodes whose callbacks can run long (a solve) end them first
-            node.interrupt()
+            try:
+                node.interrupt()
+            except Exception:   # the stop goes on without it
+                node.get_logger().error(f'interrupting its callbacks failed:\n{traceback.format_exc()}')
         _drain(executor)
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
@@ -108,9 +111,9 @@ def _drain(executor):
 def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
     """Wait for SIGINT/SIGTERM (their numbers arrive on ``wake_read``) and give the main thread STOP_GRACE_S
     to stop the node (``finishing`` is set when it has begun to). If it has not begun, the node is stopped
-    from here (``close``, the node, the context) and the process exits with code 1; while the node is
-    still being built (``built`` empty, or its ``building`` true: e.g. a solver compiling in a lifecycle
-    configure) the main thread keeps its chance."""
+    from here (``interrupt``, ``close``, the node, the context) and the process exits with code 1; while
+    the node is still being built (``built`` empty, or its ``building`` true: e.g. a solver compiling in a
+    lifecycle configure) the main thread keeps its chance."""
     while os.read(wake_read, 1)[0] not in (signal.SIGINT, signal.SIGTERM):
         pass
     stop.set()  # (the Python-level handler has not run if the main thread is stuck in C code)
