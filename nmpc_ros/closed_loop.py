@@ -2,7 +2,7 @@
 import numpy as np
 
 from .control.reference import wrap_near
-from .plotting import plt
+from .plotting import pyplot
 
 
 def settle_time(t, error, tol: float):
@@ -82,6 +82,7 @@ def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled
     indices) drawn wrapped to within π of the goal, so that upright is at the goal whichever way round."""
     nq = len(state_names) // 2
     x = np.array([wrap_near(xi, goal, list(angles)) for xi in x]) if len(x) else x
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
     for ax, cols in ((axes[0], range(nq)), (axes[1], range(nq, 2 * nq))):
         for j in cols:

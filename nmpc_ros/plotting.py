@@ -1,8 +1,13 @@
 """PNG plots of trajectories (matplotlib, off-screen): positions, velocities and controls against time."""
-import matplotlib
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (after choosing the off-screen backend)
+
+def pyplot():
+    """matplotlib.pyplot on the off-screen backend, imported at the first plot (about 0.5-1 s: a command
+    that draws nothing, e.g. nmpc-ros --help, does not pay it)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=None, nq=None):
@@ -12,6 +17,7 @@ def plot_trajectory(path, t, x, u, state_names, control_names, title='', dense=N
     dense: optional (t, x, u) drawn as lines (e.g. the method's own interpolation between the knots).
     nq: the number of positions (default half the states; all of them for a kinematic model).
     """
+    plt = pyplot()
     nq = nq or len(state_names) // 2
     panels = [(columns, names, label) for columns, names, label in (
         (slice(0, nq), state_names[:nq], 'position'), (slice(nq, None), state_names[nq:], 'velocity'),

@@ -3,7 +3,7 @@ and heading errors against the plan at the same times, and an x-y plot of refere
 import numpy as np
 
 from .control.reference import PlanReference
-from .plotting import plt
+from .plotting import pyplot
 
 
 def errors(t, x, plan, start: float) -> dict:
@@ -25,6 +25,7 @@ def errors(t, x, plan, start: float) -> dict:
 def plot_path(path, t, x, tu, u, plan, start: float, control_names, title):
     """PNG: the x-y path (plan dashed, actual solid), the position error and the commands against time."""
     ref = PlanReference(*plan)
+    plt = pyplot()
     fig = plt.figure(figsize=(10, 8))
     ax = fig.add_subplot(2, 1, 1)
     ax.plot(ref.x[:, 0], ref.x[:, 1], '--', color='0.4', label='plan')

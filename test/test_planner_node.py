@@ -151,7 +151,8 @@ def seconds_of(duration):
     (['--knots', 1], 'knots: 1 is out of range'),
     (['--knots', -5], "knots: must be within [2, the planner's max_knots], got -5"),   # (the request's uint32)
     (['--knots', 5000000000], "knots: must be within [2, the planner's max_knots], got 5000000000"),
-    (['--horizon', -1], 'horizon: must be in (0, max_horizon'),
+    (['--horizon', -1], 'horizon: must be > 0'),
+    (['--horizon', 1e9], 'horizon: must be in (0, max_horizon = 60.0] s'),   # (the node's refusal)
     (['--start', 1, 2], 'start: needs 4 values'),
     (['--robot', 'lander'], 'this planner plans for cartpole, not lander'),
 ])

@@ -8,7 +8,6 @@ the planar quadrotor's thrusts need), and it is linear in the points: a solve of
 (scipy's make_interp_spline), no optimization.
 """
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from .route import RouteError
 
@@ -23,6 +22,7 @@ class Piece:
         t, points = np.asarray(t, float), np.asarray(points, float)
         self.t0, self.t1 = float(t[0]), float(t[-1])
         rest = [(k, np.zeros(points.shape[1])) for k in REST_ORDERS]
+        from scipy.interpolate import make_interp_spline   # (here: its import takes ~0.3-0.9 s)
         self.spline = make_interp_spline(t, points, k=DEGREE, bc_type=(rest, rest), axis=0)
         self._derivatives = [self.spline] + [self.spline.derivative(k) for k in range(1, DEGREE + 1)]
 

@@ -1,9 +1,7 @@
 """PNG plots (matplotlib, off-screen) of level sets, basins, funnels and trees in an (angle, rate) plane."""
-import matplotlib
+import numpy as np
 
-matplotlib.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ..plotting import pyplot
 
 
 def ellipse(center, S, rho, plane, n: int = 2000) -> np.ndarray:
@@ -22,7 +20,7 @@ def plane_of(model):
 
 def plot_roa(path, model, lqr, starts, ok, rho_cert, rho_sim, title):
     """Simulated starts (green converged, red not) and the certified and simulated level sets."""
-    i, j = plane_of(model)
+    i, j, plt = *plane_of(model), pyplot()
     fig, ax = plt.subplots(figsize=(7, 5.5))
     ax.plot(starts[ok, i], starts[ok, j], '.', ms=2, color='tab:green', label='converged (MuJoCo)')
     ax.plot(starts[~ok, i], starts[~ok, j], '.', ms=2, color='tab:red', label='did not converge')
@@ -42,7 +40,7 @@ def plot_roa(path, model, lqr, starts, ok, rho_cert, rho_sim, title):
 
 def plot_tree(path, model, tree, starts, ok, every: int = 40):
     """The branches (lines), funnel slices every ``every`` grid points, the goal region, verification starts."""
-    i, j = plane_of(model)
+    i, j, plt = *plane_of(model), pyplot()
     fig, ax = plt.subplots(figsize=(8, 6))
     ax.plot(starts[ok, i], starts[ok, j], '.', ms=2, color='tab:green', alpha=0.5, label='reached the goal (MuJoCo)')
     ax.plot(starts[~ok, i], starts[~ok, j], 'x', ms=5, color='tab:red', label='failed')

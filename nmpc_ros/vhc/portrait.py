@@ -10,13 +10,14 @@ import argparse
 
 import numpy as np
 
-from ..plotting import plt
+from ..plotting import pyplot
 from .reduced import Constraint, theta_rate_squared
 
 
 def plot(path, con: Constraint, orbit, trajectory=None, title=''):
     """PNG at ``path``: level sets I = 0 through rest at θ_c ± a for a few a, the orbit (bold) and
     ``trajectory`` (θ (M,), θ̇ (M,)) of a closed loop."""
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 5.5))
     amp = orbit.theta0 - con.center
     for a in np.linspace(0.25, 1.5, 6) * amp:
