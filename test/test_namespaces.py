@@ -20,8 +20,10 @@ from test_ros2_lookup import launch_file_nodes, launch_ros_argv
 
 ROBOT_TOPICS = ('joint_states', 'effort_controller/commands', 'clock', 'nmpc_node/predicted_trajectory')
 DEFAULT_TOPICS = {'/joint_states', '/effort_controller/commands', '/clock'}
-# initial_qpos: both near upright, each its own (a swing-up each at once, two fatrop controllers with their
-# child processes on 2 cores, once lost one swing-up in CI; the namespaces are tested here, not the solver)
+# initial_qpos: both near upright, each its own, and held there until the controller's first command (a
+# swing-up each at once, two fatrop controllers with their child processes on 2 cores, once lost one swing-up
+# in CI; unheld, a pole fell in the 2-4 s before its controller commanded, and one such swing-up from a
+# swinging pole settled only after 7.4 s of the 8 in CI; the namespaces are tested here, not the solver)
 STARTS = {'robot1': [0.0, 3.0], 'robot2': [0.0, 3.25]}
 
 
@@ -34,7 +36,8 @@ def endpoints(ros, topic) -> set:
 @pytest.mark.slow   # `make test-slow` (CI runs it)
 def test_two_namespaced_cartpoles_balance_without_cross_talk(ros, spawn, tmp_path):
     launches = {ns: spawn(cli('launch', '--namespace', ns, '--nodes', 'sim', 'nmpc', '--duration', 8,
-                              '--set', f'sim_node.initial_qpos={start}', '--summary', tmp_path / f'{ns}.json',
+                              '--set', f'sim_node.initial_qpos={start}', '--set', 'sim_node.hold_until_command=true',
+                              '--summary', tmp_path / f'{ns}.json',
                               '--out', tmp_path), cwd=tmp_path)
                 for ns, start in STARTS.items()}
     with ros.record(DiagnosticArray, '/diagnostics') as diagnostics:
