@@ -79,7 +79,8 @@ class Planner:
         if tb and not (len(tb) == 2 and 0 < tb[0] < tb[1] < np.inf):
             raise ParameterError(f'time_bounds: need [T_min, T_max] with 0 < T_min < T_max, got {tb}')
         if not params['horizon'] <= params['max_horizon']:
-            raise ParameterError(f'horizon: must be <= max_horizon = {params["max_horizon"]} s, got {params["horizon"]}')
+            raise ParameterError(f'horizon: must be <= max_horizon = {params["max_horizon"]} s, '
+                                 f'got {params["horizon"]}')
         if tb and tb[-1] > params['max_horizon']:
             raise ParameterError(f'time_bounds: T_max must be <= max_horizon = {params["max_horizon"]} s, got {tb}')
         if params['max_knots'] < MIN_KNOTS:

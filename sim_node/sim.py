@@ -175,8 +175,9 @@ class Simulator:
 
     def step(self, n: int = 1):
         """Advance ``n`` timesteps, dropping stale commands and ended pushes. A step MuJoCo finds unstable (a
-        huge or non-finite position, velocity or acceleration, e.g. after a push of 1e9 N: it resets the model to its reference pose and its clock
-        to 0) restarts from the initial state instead, the clock running on; ``instabilities`` counts them."""
+        huge or non-finite position, velocity or acceleration, e.g. after a push of 1e9 N: it resets the model
+        to its reference pose and its clock to 0) restarts from the initial state instead, the clock running
+        on; ``instabilities`` counts them."""
         for _ in range(n):
             if self.time - self._command_time > self.command_timeout:
                 self.data.ctrl[:] = 0.0

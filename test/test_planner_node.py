@@ -111,7 +111,8 @@ def test_defaults_that_cannot_be_solved_are_said_at_start_and_other_requests_sti
     when the node starts, the same reason in the answer to an empty request, and a request for a method
     fatrop takes is planned."""
     values = dict(config.node_values(CARTPOLE_YAML, 'planner_node'), solver='fatrop', method='trapezoidal')
-    argv = node_argv('planner_node', launch_args.node_file('/trap/planner_node', values, tmp_path), None, '-r', '__ns:=/trap')
+    argv = node_argv('planner_node', launch_args.node_file('/trap/planner_node', values, tmp_path), None,
+                     '-r', '__ns:=/trap')
     with running(argv) as p:
         p.wait_for_output(r'the configured defaults cannot be planned \(fatrop needs the stage structure', timeout=30.0)
         res = ros.call(PlanTrajectory, '/trap' + SERVICE, request(), timeout=60.0, resend=2.0)  # fast answers
@@ -125,7 +126,8 @@ def test_fatrop_plans_in_a_bounded_child_of_the_node(ros, tmp_path, solve_timeou
     """solver fatrop: the stage-wise Hermite-Simpson solved in a child process that the service's thread
     forks; a solve not answered within solve_timeout is answered success false, and the node stays up."""
     values = dict(config.node_values(CARTPOLE_YAML, 'planner_node'), solver='fatrop', solve_timeout=solve_timeout)
-    argv = node_argv('planner_node', launch_args.node_file('/fatrop/planner_node', values, tmp_path), None, '-r', '__ns:=/fatrop')
+    argv = node_argv('planner_node', launch_args.node_file('/fatrop/planner_node', values, tmp_path), None,
+                     '-r', '__ns:=/fatrop')
     with running(argv) as p:
         p.wait_for_output('planning for cartpole', timeout=30.0)
         for _ in range(2):

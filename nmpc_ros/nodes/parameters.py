@@ -54,8 +54,8 @@ def load(node, schema) -> dict:
 def shadowed(name: str, namespace: str, argv, values: dict) -> list:
     """Why each ``-p`` rule of ``argv`` that should set a parameter of the node ``name`` in ``namespace`` ('/'
     for none) did not take effect in ``values`` (its parameters), as rcl leaves such rules without a word:
-    - a rule for every node (no node prefix: rcl parses no wildcard in one) loses to a params file's entry under the node's
-      own name, wherever the two stand on the command line;
+    - a rule for every node (no node prefix: rcl parses no wildcard in one) loses to a params file's entry
+      under the node's own name, wherever the two stand on the command line;
     - a rule for this node (``-p name:param:=value``) giving another type than its params file's entry is
       dropped for that entry;
     - in a namespace rcl applies no rule for the node by its name (and cannot parse its full name in one)."""
