@@ -1,12 +1,14 @@
 """The fault matrix (README "Bad input"), each with real processes over DDS: a node killed and restarted,
 a solve that never returns, a planner killed during a solve, two controllers on one robot, two ROS
-domains on one machine. The test hooks NMPC_ROS_TEST_STALL_AFTER_STEPS (nmpc_node) and
-NMPC_ROS_TEST_SLOW_ITERATION_S (planner_node) are documented in those nodes."""
+domains on one machine, a hang in the interpreter's finalization. The test hooks
+NMPC_ROS_TEST_STALL_AFTER_STEPS (nmpc_node) and NMPC_ROS_TEST_SLOW_ITERATION_S (planner_node) are
+documented in those nodes."""
 import math
 import os
 import time
 
 import numpy as np
+import pytest
 from action_msgs.msg import GoalStatus
 from diagnostic_msgs.msg import DiagnosticArray
 from nmpc_interfaces.action import PlanTrajectory as PlanAction
@@ -217,3 +219,27 @@ def test_a_plan_that_starts_far_from_the_state_is_refused(ros, spawn):
         ros.spin_for(1.0, every=lambda: states.publish(state), period=0.01)
     nmpc.wait_for_output('rejected plan: it starts 2 from the current state', timeout=1.0)
     assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
+
+
+SLOW_FINALIZER = """import time
+class _Slow:
+    def __del__(self):
+        time.sleep(60)
+_slow = _Slow()
+"""
+
+
+@pytest.mark.parametrize('node, ready', [('sim_node', 'real_time_factor'), ('planner_node', 'ready: '),
+                                         ('nmpc_node', 'active: commanding')])
+def test_a_stopped_node_leaves_at_once_whatever_its_finalization_does(ros, spawn, tmp_path, node, ready):
+    """Ctrl-C: exit code 0 though an object's finalizer sleeps 60 s at interpreter exit (a sitecustomize on
+    PYTHONPATH; in one CI run nmpc_node hung there, in the DDS participant's deletion, until the launcher's
+    SIGTERM), and the node has left the ROS graph by then, not only when its DDS lease (4 s) ran out
+    (nmpc_node's lifecycle state machine held its participant until the finalization)."""
+    (tmp_path / 'sitecustomize.py').write_text(SLOW_FINALIZER)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(tmp_path), os.environ.get('PYTHONPATH')) if p))
+    p = spawn(node_argv(node, CARTPOLE_YAML), env=env)
+    p.wait_for_output(ready, timeout=60.0)
+    assert ros.spin_until(lambda: node in ros.node.get_node_names(), 30.0)   # (discovered)
+    assert p.interrupt(timeout=10.0) == 0, p.output
+    assert ros.spin_until(lambda: node not in ros.node.get_node_names(), 2.0), ros.node.get_node_names()

@@ -520,6 +520,14 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         if self.clock_sub is not None:
             self.clock_sub.close(STATE_THREAD_STOP_S)
 
+    def destroy_node(self):
+        """The node and its lifecycle state machine, which rclpy 7.1's destroy_node leaves alive: it holds the rcl
+        node, and with it the DDS participant, whose deletion (the peers see the node leave) would wait for
+        the interpreter's finalization (runner.exit_now skips it: the peers would see it leave only when its
+        lease ran out)."""
+        super().destroy_node()
+        self._state_machine.destroy_when_not_in_use()
+
     def on_report(self):
         if self.last_level is None:
             return

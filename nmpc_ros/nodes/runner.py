@@ -4,7 +4,8 @@ rclpy's own signal handler would shut the context down while callbacks and node 
 publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
 sees it and stops the node in order: its long callbacks (``interrupt``), its threads (``close``), the
-executor, the node, the context.
+executor, the node, the context (these three given MIDDLEWARE_STOP_S). The process then ends without the
+interpreter's finalization (``exit_now``).
 
 A callback that does not return (a solve stuck in C code) would keep that loop from ever seeing the flag,
 and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
@@ -13,6 +14,7 @@ the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the nod
 ``close``, node, context) and exits with code 1. A node still being built (its constructor, or a lifecycle
 configure while its ``building`` is true) is not cut short: the main thread stops it once that returns.
 """
+import ctypes
 import os
 import re
 import signal
@@ -28,6 +30,7 @@ from .. import dds
 
 SIGNAL_POLL_S = 0.1
 STOP_GRACE_S = 0.8   # [s] after SIGINT/SIGTERM, an orderly stop not done by then is cut short (exit code 1)
+MIDDLEWARE_STOP_S = 2.0  # [s] the executor's, node's and context's teardown gets this long, then is left
 
 
 def run(make_node, args=None, threads: int = 1) -> int:
@@ -84,9 +87,7 @@ def run(make_node, args=None, threads: int = 1) -> int:
         _drain(executor)
         if hasattr(node, 'close'):  # nodes with threads of their own stop them first
             node.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _end_middleware(executor, node)
     return 0
 
 
@@ -106,6 +107,29 @@ def _drain(executor):
     following exception was never retrieved: cannot use Destroyable because destruction was requested"."""
     if isinstance(executor, MultiThreadedExecutor):
         executor._executor.shutdown(wait=True)  # its thread pool (no public way to wait for it)
+
+
+def _end_middleware(executor, node):
+    """Shut the executor down, destroy the node (its DDS entities and participant: the peers see it leave)
+    and the context, on a thread given MIDDLEWARE_STOP_S; if it has not returned by then, say so and go on
+    (the process ends without it: ``exit_now``). What it raised is raised here."""
+    failed = []
+
+    def end():
+        try:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
+        except BaseException as e:
+            failed.append(e)
+    ender = threading.Thread(target=end, name='runner_end', daemon=True)
+    ender.start()
+    ender.join(MIDDLEWARE_STOP_S)
+    if ender.is_alive():
+        print(f'[nmpc_ros] the middleware\'s teardown (executor, node, context) has not returned '
+              f'{MIDDLEWARE_STOP_S:g} s after the node stopped: exiting without it', file=sys.stderr, flush=True)
+    elif failed:
+        raise failed[0]
 
 
 def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
@@ -143,4 +167,19 @@ def _teardown(node):
 def main_for(make_node, threads: int = 1):
     """A console-script entry point for ``make_node`` (a node class; an optional ``interrupt()`` ends its
     long-running callbacks, an optional ``close()`` stops its threads)."""
-    return lambda: sys.exit(run(make_node, sys.argv, threads))
+    return lambda: exit_now(run(make_node, sys.argv, threads))
+
+
+def exit_now(code: int):
+    """End the process with ``code`` once Python's and C's standard streams are flushed, without the
+    interpreter's finalization. run() has stopped the node, its threads and the middleware; what the
+    finalization would still do (collect the rest, run the DDS library's static destructors) comes after
+    Python has put the default signal handlers back, so a hang there ends only by a kill (one CI run:
+    nmpc_node, whose DDS participant was deleted there then, until the launcher's SIGTERM, exit code -15)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more to say
+            pass
+    ctypes.CDLL(None).fflush(None)  # (rcutils' console output goes through C stdio)
+    os._exit(code)
