@@ -7,6 +7,7 @@ import signal
 import py_compile
 import re
 import sys
+import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -109,13 +110,31 @@ def launched_nodes(p, quiet=2.0, timeout=30.0) -> dict:
 
 
 def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
+    """Ctrl-C stops the launch and its nodes, one at a time, the last started first: the controller, the
+    planner, then the simulator (all at once, a node's DDS participant could be deleted while the others'
+    endpoints went, where Fast DDS 2.14 can spin for ever)."""
     p = spawn(cli('launch', '--robot', 'cartpole'), cwd=tmp_path)
     p.wait_for_output(r'\[sim_node\] ', timeout=20.0)
     ros.messages(JointState, '/joint_states', 10, timeout=20.0)
     nodes = launched_nodes(p)
-    assert 'sim_node' in nodes.values() and set(nodes.values()) <= SCRIPTS, nodes
-    assert p.interrupt(timeout=30.0) == 0, p.output
+    assert set(nodes.values()) == {'sim_node', 'planner_node', 'nmpc_node'} and set(nodes.values()) <= SCRIPTS, nodes
+    ended, watching = {}, threading.Event()
+
+    def watch():   # when each node's process is gone (polled every 5 ms)
+        while watching.is_set() and len(ended) < len(nodes):
+            gone = {name: time.monotonic() for pid, name in nodes.items() if name not in ended and not alive(pid)}
+            ended.update(gone)
+            time.sleep(0.005)
+    watching.set()
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        assert p.interrupt(timeout=30.0) == 0, p.output
+    finally:
+        watcher.join(5.0)
+        watching.clear()
     assert not [pid for pid in nodes if alive(pid)]
+    assert ended['nmpc_node'] < ended['planner_node'] < ended['sim_node'], ended
     assert 'Traceback' not in p.output, p.output
 
 

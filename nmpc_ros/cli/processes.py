@@ -1,7 +1,8 @@
 """Node processes for ``nmpc-ros launch``: start, prefix their output, forward Ctrl-C, stop them all.
 
 Each node runs as its own process (like ``ros2 launch``), its output prefixed with its name. SIGINT or
-SIGTERM to the launcher is forwarded to every node; a node still alive after a grace period is terminated.
+SIGTERM to the launcher is forwarded to every node, one at a time; a node still alive after a grace period is
+terminated.
 """
 import contextlib
 import os
@@ -103,11 +104,15 @@ def stop_signals():
 
 
 def stop_all(procs: list) -> dict:
-    """Ask every node to stop (SIGINT), wait out the grace period (then terminate/kill); name -> exit code."""
-    for p in procs:
+    """Stop the nodes one at a time, the last started first (the launch starts the simulator first: it stops
+    last), each by SIGINT, then the grace period (then terminate/kill); name -> exit code. One at a time:
+    Fast DDS 2.14 can spin for ever deleting a participant while remote endpoints are being removed, as
+    when every node stops at once."""
+    codes = {}
+    for p in reversed(procs):
         p.stop()
-    deadline = time.monotonic() + GRACE_S
-    return {p.name: p.wait(deadline) for p in procs}
+        codes[p.name] = p.wait(time.monotonic() + GRACE_S)
+    return {p.name: codes[p.name] for p in procs}
 
 
 def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None, ready=None,

@@ -4,8 +4,8 @@ rclpy's own signal handler would shut the context down while callbacks and node 
 publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
 sees it and stops the node in order: its long callbacks (``interrupt``), its threads (``close``), the
-executor, the node, the context (these three given MIDDLEWARE_STOP_S). The process then ends without the
-interpreter's finalization (``exit_now``).
+executor, the node, the context (these three within MIDDLEWARE_STOP_S, else exit code 1). The process then
+ends without the interpreter's finalization (``exit_now``).
 
 A callback that does not return (a solve stuck in C code) would keep that loop from ever seeing the flag,
 and Python runs signal handlers only in the main thread, between bytecodes: so the signal also wakes a
@@ -15,6 +15,7 @@ the main loop STOP_GRACE_S to begin the orderly stop and otherwise stops the nod
 configure while its ``building`` is true) is not cut short: the main thread stops it once that returns.
 """
 import ctypes
+import faulthandler
 import os
 import re
 import signal
@@ -30,7 +31,7 @@ from .. import dds
 
 SIGNAL_POLL_S = 0.1
 STOP_GRACE_S = 0.8   # [s] after SIGINT/SIGTERM, an orderly stop not done by then is cut short (exit code 1)
-MIDDLEWARE_STOP_S = 2.0  # [s] the executor's, node's and context's teardown gets this long, then is left
+MIDDLEWARE_STOP_S = 2.0  # [s] the executor's, node's and context's teardown; past it, exit code 1
 
 
 def run(make_node, args=None, threads: int = 1) -> int:
@@ -111,25 +112,17 @@ def _drain(executor):
 
 def _end_middleware(executor, node):
     """Shut the executor down, destroy the node (its DDS entities and participant: the peers see it leave)
-    and the context, on a thread given MIDDLEWARE_STOP_S; if it has not returned by then, say so and go on
-    (the process ends without it: ``exit_now``). What it raised is raised here."""
-    failed = []
-
-    def end():
-        try:
-            executor.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown()
-        except BaseException as e:
-            failed.append(e)
-    ender = threading.Thread(target=end, name='runner_end', daemon=True)
-    ender.start()
-    ender.join(MIDDLEWARE_STOP_S)
-    if ender.is_alive():
-        print(f'[nmpc_ros] the middleware\'s teardown (executor, node, context) has not returned '
-              f'{MIDDLEWARE_STOP_S:g} s after the node stopped: exiting without it', file=sys.stderr, flush=True)
-    elif failed:
-        raise failed[0]
+    and the context, bounded by MIDDLEWARE_STOP_S through faulthandler, whose timer is a C thread: Fast DDS
+    2.14 can spin for ever in the participant's deletion (its listener's removal, while remote endpoints
+    go at the same time), inside a call that holds the GIL. Past the bound, the threads' stacks go to stderr
+    after "Timeout" and the process exits with code 1."""
+    faulthandler.dump_traceback_later(MIDDLEWARE_STOP_S, exit=True)
+    try:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
