@@ -47,7 +47,7 @@ TOLERANCE = 0.05          # rate and real-time factor within 5 % of nominal
 MISS_SHARE = 0.02         # at most 2 % of the steps late
 READY_TIMEOUT_S = 300.0   # K controllers loading their solvers on 2 cores
 NODES = ('sim_node', 'nmpc_node')
-LAUNCH_GRACE_S = 30.0     # a launch asked to stop: its nodes' grace (5 s), SIGTERM, its summary and plot
+LAUNCH_GRACE_S = 30.0     # a launch asked to stop: its nodes' grace (5 s each, one at a time), its summary and plot
 
 
 class Observer(Node):

@@ -7,7 +7,6 @@ import signal
 import py_compile
 import re
 import sys
-import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -16,6 +15,7 @@ import pytest
 import yaml
 from sensor_msgs.msg import JointState
 
+from nmpc_ros.cli import processes
 from nmpc_ros.cli.arguments import output_file, output_folder
 from nmpc_ros.cli.main import parser
 from rosproc import CARTPOLE_YAML, REPO, Process, alive, cli, node_argv, run, running
@@ -110,32 +110,53 @@ def launched_nodes(p, quiet=2.0, timeout=30.0) -> dict:
 
 
 def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
-    """Ctrl-C stops the launch and its nodes, one at a time, the last started first: the controller, the
-    planner, then the simulator (all at once, a node's DDS participant could be deleted while the others'
-    endpoints went, where Fast DDS 2.14 can spin for ever)."""
     p = spawn(cli('launch', '--robot', 'cartpole'), cwd=tmp_path)
     p.wait_for_output(r'\[sim_node\] ', timeout=20.0)
     ros.messages(JointState, '/joint_states', 10, timeout=20.0)
     nodes = launched_nodes(p)
-    assert set(nodes.values()) == {'sim_node', 'planner_node', 'nmpc_node'} and set(nodes.values()) <= SCRIPTS, nodes
-    ended, watching = {}, threading.Event()
-
-    def watch():   # when each node's process is gone (polled every 5 ms)
-        while watching.is_set() and len(ended) < len(nodes):
-            gone = {name: time.monotonic() for pid, name in nodes.items() if name not in ended and not alive(pid)}
-            ended.update(gone)
-            time.sleep(0.005)
-    watching.set()
-    watcher = threading.Thread(target=watch)
-    watcher.start()
-    try:
-        assert p.interrupt(timeout=30.0) == 0, p.output
-    finally:
-        watcher.join(5.0)
-        watching.clear()
+    assert 'sim_node' in nodes.values() and set(nodes.values()) <= SCRIPTS, nodes
+    assert p.interrupt(timeout=30.0) == 0, p.output
     assert not [pid for pid in nodes if alive(pid)]
-    assert ended['nmpc_node'] < ended['planner_node'] < ended['sim_node'], ended
     assert 'Traceback' not in p.output, p.output
+
+
+STOPPED_SLOWLY = """import signal, sys, time
+log, name = sys.argv[1:]
+def note(what):
+    with open(log, 'a') as f:
+        f.write(f'{name} {what}\\n')
+def stop(*_):
+    note('signalled')
+    time.sleep(0.3)
+    note('ended')
+    sys.exit(0)
+signal.signal(signal.SIGINT, stop)
+note('up')
+while True:
+    time.sleep(1)
+"""
+
+
+def test_the_launcher_stops_its_nodes_one_at_a_time_the_controller_first(tmp_path):
+    """processes.stop_all: each process gets its SIGINT only once the one before has ended, in STOP_ORDER
+    (a name not in it between the controller and the simulator), whatever the start order. All at once, a
+    node's DDS participant could be deleted while the others' endpoints went, where Fast DDS 2.14 can spin
+    for ever. (Processes that take 0.3 s to stop, each writing to one log.)"""
+    log = tmp_path / 'log'
+    names = ['sim_node', 'planner_node', 'other', 'nmpc_node']
+    procs = [processes.NodeProcess(n, [sys.executable, '-c', STOPPED_SLOWLY, str(log), n]) for n in names]
+    try:
+        deadline = time.monotonic() + 30.0
+        while (not log.exists() or log.read_text().count(' up') < len(names)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        codes = processes.stop_all(procs)
+    finally:
+        for p in procs:
+            p.proc.kill()
+    assert codes == {n: 0 for n in names}, codes
+    order = [line for line in log.read_text().splitlines() if not line.endswith(' up')]
+    assert order == [f'{n} {what}' for n in ('nmpc_node', 'planner_node', 'other', 'sim_node')
+                     for what in ('signalled', 'ended')], order
 
 
 @pytest.mark.parametrize('node', ['sim_node', 'nmpc_node', 'planner_node'])

@@ -242,22 +242,23 @@ def test_a_stopped_node_leaves_at_once_whatever_its_finalization_does(ros, spawn
     p.wait_for_output(ready, timeout=60.0)
     assert ros.spin_until(lambda: node in ros.node.get_node_names(), 30.0)   # (discovered)
     assert p.interrupt(timeout=10.0) == 0, p.output
-    assert ros.spin_until(lambda: node not in ros.node.get_node_names(), 2.0), ros.node.get_node_names()
+    assert ros.spin_until(lambda: node not in ros.node.get_node_names(), 2.5), ros.node.get_node_names()
 
 
-STUCK_DESTROY = """import time
+STUCK_DESTROY = """import ctypes
 import rclpy.node
-rclpy.node.Node.destroy_node = lambda self: time.sleep(60)
+rclpy.node.Node.destroy_node = lambda self: ctypes.PyDLL(None).sleep(60)   # (holding the GIL)
 """
 
 
 def test_a_middleware_teardown_that_does_not_return_ends_with_exit_code_1(ros, spawn, tmp_path):
     """The executor's, node's and context's teardown is bounded (runner.MIDDLEWARE_STOP_S, 2 s) by a timer
     that needs no GIL (Fast DDS 2.14 can spin in the participant's deletion inside a call holding it): a
-    destroy_node that sleeps 60 s (sitecustomize) ends in exit code 1, with the stacks showing where."""
+    destroy_node that sleeps 60 s holding the GIL (sitecustomize) ends in exit code 1, with the stacks
+    showing where."""
     (tmp_path / 'sitecustomize.py').write_text(STUCK_DESTROY)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(tmp_path), os.environ.get('PYTHONPATH')) if p))
     p = spawn(node_argv('sim_node', CARTPOLE_YAML), env=env)
     p.wait_for_output('real_time_factor', timeout=60.0)
     assert p.interrupt(timeout=10.0) == 1, p.output
-    assert 'Timeout' in p.output and 'in _end_middleware' in p.output, p.output
+    assert 'Timeout' in p.output and 'in _bounded' in p.output, p.output

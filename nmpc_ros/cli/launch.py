@@ -260,14 +260,15 @@ def run(args) -> int:
             ready = (lambda: recorder.acting and (activation is None or activation.done)) if recorder else None
             if recorder and what['nmpc']['mode'] == 'vhc':  # its start (upright) is unstable: restart there
                 ready = _then(ready, recorder.reset_sim)     # when the controller's first command arrives
-            code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S)
+            code = processes.supervise(procs, args.duration, stop, on_tick, ready, PREPARE_S,
+                                       on_stop=recorder.freeze if recorder else None)
             code = 1 if activation and activation.failed else code
         except BaseException:
             processes.stop_all(procs)
             raise
         finally:
             if recorder:
-                recorder.close()
+                recorder.close(departed=[(p.name, ns or '/') for p in procs])
     if recorder and not (activation and activation.failed):   # (after a clash it recorded another robot too)
         report(args, recorder, what, ns)
     return code

@@ -18,6 +18,7 @@ from ..config import robot_file
 
 PACKAGE = 'nmpc_ros'
 GRACE_S = 5.0
+STOP_ORDER = ('nmpc_node', 'planner_node', 'sim_node')   # the controller first, the simulator last
 
 
 def executable(name: str) -> str:
@@ -104,22 +105,23 @@ def stop_signals():
 
 
 def stop_all(procs: list) -> dict:
-    """Stop the nodes one at a time, the last started first (the launch starts the simulator first: it stops
-    last), each by SIGINT, then the grace period (then terminate/kill); name -> exit code. One at a time:
+    """Stop the nodes one at a time in STOP_ORDER (others between the controller and the simulator), each by
+    SIGINT, then the grace period (then terminate/kill); name -> exit code. One at a time:
     Fast DDS 2.14 can spin for ever deleting a participant while remote endpoints are being removed, as
     when every node stops at once."""
     codes = {}
-    for p in reversed(procs):
+    for p in sorted(procs, key=lambda p: STOP_ORDER.index(p.name) if p.name in STOP_ORDER else 1):
         p.stop()
         codes[p.name] = p.wait(time.monotonic() + GRACE_S)
     return {p.name: codes[p.name] for p in procs}
 
 
 def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None, ready=None,
-              prepare_timeout: float = 0.0) -> int:
+              prepare_timeout: float = 0.0, on_stop=None) -> int:
     """Run until ``duration`` s pass (0 = until ``stop`` is set, e.g. by Ctrl-C) or a node dies; then stop
-    them all. With ``ready`` (a callable), the duration counts from when ready() first holds, waiting up
-    to ``prepare_timeout`` s for it (e.g. a controller that compiles its solver before commanding).
+    them all (``on_stop()`` first, if given). With ``ready`` (a callable), the duration counts from when
+    ready() first holds, waiting up to ``prepare_timeout`` s for it (e.g. a controller that compiles its
+    solver before commanding).
     Returns 0 if every node ran until asked to stop and exited cleanly; the exit code of the first node that
     died, when it gave one (2: a refused start-up); else 1.
     """
@@ -142,6 +144,8 @@ def supervise(procs: list, duration: float, stop: threading.Event, on_tick=None,
                 on_tick()
             stop.wait(0.1)
     finally:
+        if on_stop:
+            on_stop()
         codes = stop_all(procs)
     for p in dead:
         print(f'[launch] {p.name} died with exit code {codes[p.name]}', file=sys.stderr)

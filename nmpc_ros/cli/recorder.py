@@ -16,6 +16,8 @@ from ..nodes import robot_io
 from ..nodes.messages import status_name, trajectory_arrays
 from .graph import cli_node
 
+DEPARTED_S = 1.0   # [s] close() waits this long at most for the stopped nodes to leave the graph
+
 
 class Recorder:
     """Keeps joint_states (as model states), effort_controller/commands (odom and cmd_vel for a mobile
@@ -30,6 +32,7 @@ class Recorder:
         self.solve_times, self.reports, self.plan = [], [], None
         self.acting = False   # a command other than all zeros (the safe command while starting) has come
         self.acting_since = None   # sim time [s] of the latest state when it came
+        self.recording = True
         self.io = robot_io.for_model(model)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)  # the launcher owns Ctrl-C
@@ -47,6 +50,8 @@ class Recorder:
         self.thread.start()
 
     def on_state(self, msg):
+        if not self.recording:
+            return
         try:
             stamp, x = self.io.state(msg)
         except ValueError:
@@ -56,6 +61,8 @@ class Recorder:
         self.x.append(x)
 
     def on_command(self, msg):
+        if not self.recording:
+            return
         self.tu.append(time.monotonic())
         self.u.append(self.io.command_values(msg))
         if not self.acting and np.any(self.u[-1]):
@@ -68,6 +75,8 @@ class Recorder:
             self.plan = None
 
     def on_diagnostics(self, msg):
+        if not self.recording:
+            return
         for status in msg.status:
             if status.name == self.control_status:
                 values = {kv.key: kv.value for kv in status.values}
@@ -115,7 +124,18 @@ class Recorder:
         keep = tu >= t[0]
         return t, np.array(self.x), tu[keep], u[keep]
 
-    def close(self):
+    def freeze(self):
+        """Record nothing more (when the launch decides to stop: the summary judges the run, not the nodes'
+        stopping one after the other)."""
+        self.recording = False
+
+    def close(self, departed=()):
+        """Destroy the node once the nodes ``departed`` ((name, namespace) pairs) are gone from the graph, up
+        to DEPARTED_S: deleting this participant while their endpoints are being removed is where Fast DDS
+        2.14 can spin for ever."""
+        end = time.monotonic() + DEPARTED_S
+        while set(departed) & set(self.node.get_node_names_and_namespaces()) and time.monotonic() < end:
+            time.sleep(0.02)
         self.executor.shutdown()
         self.thread.join(timeout=2.0)
         self.node.destroy_node()

@@ -31,32 +31,35 @@ def plan(name: str, request: dict, dense_samples: int, wait: float, listener=Non
     from rclpy.action import ActionClient
     with cli_session('plan') as node:
         client = ActionClient(node, PlanTrajectory, name)
-        if not client.wait_for_server(timeout_sec=wait):
-            raise TimeoutError(f'{name} is not available (is planner_node running?)')
-        goal = PlanTrajectory.Goal(
-            start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon'] or 0.0),
-            free_final_time=bool(request['free_final_time']), knots=request['knots'], method=request['method'],
-            dense_samples=dense_samples, robot=request['robot'] or '')
-        heard = []
+        try:  # (destroyed: an action client holds the node, and with it the DDS participant)
+            if not client.wait_for_server(timeout_sec=wait):
+                raise TimeoutError(f'{name} is not available (is planner_node running?)')
+            goal = PlanTrajectory.Goal(
+                start=request['start'] or [], goal=request['goal'] or [], horizon=float(request['horizon'] or 0.0),
+                free_final_time=bool(request['free_final_time']), knots=request['knots'], method=request['method'],
+                dense_samples=dense_samples, robot=request['robot'] or '')
+            heard = []
 
-        def f(m):
-            heard.append(m.feedback.iteration)
-            if listener:
-                listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
-                         m.feedback.elapsed)
-        deadline = (time.monotonic() + timeout, f'no answer from {name} within {timeout:g} s (--timeout)')
-        sent = client.send_goal_async(goal, feedback_callback=f)
-        while not until_done(node, client, sent, name, deadline, GOAL_RESEND_S):
-            print(f'[nmpc_ros] no answer to the goal within {GOAL_RESEND_S:g} s: sending it again',
-                  file=sys.stderr)
+            def f(m):
+                heard.append(m.feedback.iteration)
+                if listener:
+                    listener(m.feedback.iteration, m.feedback.objective, m.feedback.constraint_violation,
+                             m.feedback.elapsed)
+            deadline = (time.monotonic() + timeout, f'no answer from {name} within {timeout:g} s (--timeout)')
             sent = client.send_goal_async(goal, feedback_callback=f)
-        result = sent.result().get_result_async()
-        if not until_done(node, client, result, name, deadline, QUIET_NOTE_S) and not heard:
-            print(f'[nmpc_ros] the planner took the goal {QUIET_NOTE_S:g} s ago and has reported no iteration yet '
-                  '(it may be compiling a solver, ~30 s, or solving goals ahead of this one: its log says which); '
-                  'waiting', file=sys.stderr, flush=True)
-        until_done(node, client, result, name, deadline)
-        res = result.result().result
+            while not until_done(node, client, sent, name, deadline, GOAL_RESEND_S):
+                print(f'[nmpc_ros] no answer to the goal within {GOAL_RESEND_S:g} s: sending it again',
+                      file=sys.stderr)
+                sent = client.send_goal_async(goal, feedback_callback=f)
+            result = sent.result().get_result_async()
+            if not until_done(node, client, result, name, deadline, QUIET_NOTE_S) and not heard:
+                print(f'[nmpc_ros] the planner took the goal {QUIET_NOTE_S:g} s ago and has reported no iteration yet '
+                      '(it may be compiling a solver, ~30 s, or solving goals ahead of this one: its log says which); '
+                      'waiting', file=sys.stderr, flush=True)
+            until_done(node, client, result, name, deadline)
+            res = result.result().result
+        finally:
+            client.destroy()
     out = {'success': res.success, 'message': res.message, 'cost': res.cost, 'solve_time_s': res.solve_time,
            'iterations': res.iterations, 't': [], 'x': [], 'u': [], 'dense': None}
     if res.trajectory.points:

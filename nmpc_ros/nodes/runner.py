@@ -16,6 +16,7 @@ configure while its ``building`` is true) is not cut short: the main thread stop
 """
 import ctypes
 import faulthandler
+import gc
 import os
 import re
 import signal
@@ -43,7 +44,7 @@ def run(make_node, args=None, threads: int = 1) -> int:
     building the node, is a refused start-up: its message goes to stderr and the exit code is 2. A callback that raises while the node
     runs (ours, or rclpy's, e.g. an invalid lifecycle transition) is logged as ERROR; the node runs on.
     """
-    stop, finishing, built = threading.Event(), threading.Event(), []
+    stop, finishing, built, claim = threading.Event(), threading.Event(), [], threading.Lock()
     dds.apply(os.environ)  # loopback-only DDS unless the user chose otherwise (nmpc_ros.dds)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -57,13 +58,15 @@ def run(make_node, args=None, threads: int = 1) -> int:
     wake_read, wake_write = os.pipe()
     os.set_blocking(wake_write, False)
     signal.set_wakeup_fd(wake_write)
-    threading.Thread(target=_stop_if_stuck, args=(wake_read, stop, finishing, built), name='runner_stop',
+    threading.Thread(target=_stop_if_stuck, args=(wake_read, stop, finishing, built, claim), name='runner_stop',
                      daemon=True).start()
     try:
         node = make_node()
     except (ValueError, FileNotFoundError) as e:
         print(f'[FATAL] {e}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
+        node = None
+    if node is None:  # the half-built node, collected now: its participant deleted within the bound
+        _bounded(gc.collect, rclpy.try_shutdown)
         return 2
     built.append(node)
     executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
@@ -80,15 +83,19 @@ def run(make_node, args=None, threads: int = 1) -> int:
         pass
     finally:
         finishing.set()
+        if not claim.acquire(blocking=False):  # runner_stop has taken the stop over: it ends the process
+            threading.Event().wait()
         if hasattr(node, 'interrupt'):  # nodes whose callbacks can run long (a solve) end them first
             try:
                 node.interrupt()
             except Exception:   # the stop goes on without it
                 node.get_logger().error(f'interrupting its callbacks failed:\n{traceback.format_exc()}')
         _drain(executor)
-        if hasattr(node, 'close'):  # nodes with threads of their own stop them first
-            node.close()
-        _end_middleware(executor, node)
+        try:
+            if hasattr(node, 'close'):  # nodes with threads of their own stop them first
+                node.close()
+        finally:
+            _bounded(executor.shutdown, node.destroy_node, rclpy.try_shutdown)  # (the participant goes here)
     return 0
 
 
@@ -110,27 +117,28 @@ def _drain(executor):
         executor._executor.shutdown(wait=True)  # its thread pool (no public way to wait for it)
 
 
-def _end_middleware(executor, node):
-    """Shut the executor down, destroy the node (its DDS entities and participant: the peers see it leave)
-    and the context, bounded by MIDDLEWARE_STOP_S through faulthandler, whose timer is a C thread: Fast DDS
-    2.14 can spin for ever in the participant's deletion (its listener's removal, while remote endpoints
-    go at the same time), inside a call that holds the GIL. Past the bound, the threads' stacks go to stderr
-    after "Timeout" and the process exits with code 1."""
+def _bounded(*steps):
+    """Run ``steps`` (the middleware's teardown: DDS entities, the participant, the context) within
+    MIDDLEWARE_STOP_S, bounded through faulthandler, whose timer is a C thread: Fast DDS 2.14 can spin for
+    ever in a participant's deletion (its listener's removal, while remote endpoints go at the same time),
+    inside a call that holds the GIL. Past the bound, the threads' stacks go to stderr after "Timeout" and
+    the process exits with code 1."""
     faulthandler.dump_traceback_later(MIDDLEWARE_STOP_S, exit=True)
     try:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        for step in steps:
+            step()
     finally:
         faulthandler.cancel_dump_traceback_later()
 
 
-def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list):
+def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.Event, built: list,
+                   claim: threading.Lock):
     """Wait for SIGINT/SIGTERM (their numbers arrive on ``wake_read``) and give the main thread STOP_GRACE_S
     to stop the node (``finishing`` is set when it has begun to). If it has not begun, the node is stopped
     from here (``interrupt``, ``close``, the node, the context) and the process exits with code 1; while
     the node is still being built (``built`` empty, or its ``building`` true: e.g. a solver compiling in a
-    lifecycle configure) the main thread keeps its chance."""
+    lifecycle configure) the main thread keeps its chance. Whichever takes ``claim`` first stops the node:
+    the main thread, if its callback returns after that, waits for this thread to end the process."""
     while os.read(wake_read, 1)[0] not in (signal.SIGINT, signal.SIGTERM):
         pass
     stop.set()  # (the Python-level handler has not run if the main thread is stuck in C code)
@@ -138,9 +146,12 @@ def _stop_if_stuck(wake_read: int, stop: threading.Event, finishing: threading.E
         if built and not getattr(built[0], 'building', False):
             break
     else:
-        return  # the main thread stops the node (its own teardown gets no deadline)
+        return  # the main thread stops the node (its middleware's teardown bounded by _bounded)
+    if not claim.acquire(blocking=False):
+        return  # (it has just begun)
     print(f'[nmpc_ros] a callback has not returned {STOP_GRACE_S:g} s after the signal: stopping the node '
           'without it, exit code 1', file=sys.stderr, flush=True)
+    faulthandler.dump_traceback_later(2 * STOP_GRACE_S, exit=True)  # (a teardown stuck holding the GIL)
     teardown = threading.Thread(target=_teardown, args=(built[0],), daemon=True)
     teardown.start()
     teardown.join(STOP_GRACE_S)
@@ -159,8 +170,18 @@ def _teardown(node):
 
 def main_for(make_node, threads: int = 1):
     """A console-script entry point for ``make_node`` (a node class; an optional ``interrupt()`` ends its
-    long-running callbacks, an optional ``close()`` stops its threads)."""
-    return lambda: exit_now(run(make_node, sys.argv, threads))
+    long-running callbacks, an optional ``close()`` stops its threads). However run() ends, the process ends
+    by ``exit_now`` (an exception: its traceback, exit code 1)."""
+    def main():
+        try:
+            code = run(make_node, sys.argv, threads)
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else int(e.code is not None)
+        except BaseException:
+            traceback.print_exc()
+            code = 1
+        exit_now(code)
+    return main
 
 
 def exit_now(code: int):
