@@ -221,6 +221,13 @@ def test_a_plan_that_starts_far_from_the_state_is_refused(ros, spawn):
     assert cmds and all(list(m.data) == [0.0] for _, m in cmds)
 
 
+def with_sitecustomize(folder, source: str) -> dict:
+    """The environment with ``source`` as the ``sitecustomize`` module every Python process imports at start
+    (written to ``folder``, put first on PYTHONPATH): a fault injected into a real node process."""
+    (folder / 'sitecustomize.py').write_text(source)
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(folder), os.environ.get('PYTHONPATH')) if p))
+
+
 SLOW_FINALIZER = """import time
 class _Slow:
     def __del__(self):
@@ -236,9 +243,7 @@ def test_a_stopped_node_leaves_at_once_whatever_its_finalization_does(ros, spawn
     PYTHONPATH; in one CI run nmpc_node hung there, in the DDS participant's deletion, until the launcher's
     SIGTERM), and the node has left the ROS graph by then, not only when its DDS lease (4 s) ran out
     (nmpc_node's lifecycle state machine held its participant until the finalization)."""
-    (tmp_path / 'sitecustomize.py').write_text(SLOW_FINALIZER)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(tmp_path), os.environ.get('PYTHONPATH')) if p))
-    p = spawn(node_argv(node, CARTPOLE_YAML), env=env)
+    p = spawn(node_argv(node, CARTPOLE_YAML), env=with_sitecustomize(tmp_path, SLOW_FINALIZER))
     p.wait_for_output(ready, timeout=60.0)
     assert ros.spin_until(lambda: node in ros.node.get_node_names(), 30.0)   # (discovered)
     assert p.interrupt(timeout=10.0) == 0, p.output
@@ -256,9 +261,7 @@ def test_a_middleware_teardown_that_does_not_return_ends_with_exit_code_1(ros, s
     that needs no GIL (Fast DDS 2.14 can spin in the participant's deletion inside a call holding it): a
     destroy_node that sleeps 60 s holding the GIL (sitecustomize) ends in exit code 1, with the stacks
     showing where."""
-    (tmp_path / 'sitecustomize.py').write_text(STUCK_DESTROY)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(tmp_path), os.environ.get('PYTHONPATH')) if p))
-    p = spawn(node_argv('sim_node', CARTPOLE_YAML), env=env)
+    p = spawn(node_argv('sim_node', CARTPOLE_YAML), env=with_sitecustomize(tmp_path, STUCK_DESTROY))
     p.wait_for_output('real_time_factor', timeout=60.0)
     assert p.interrupt(timeout=10.0) == 1, p.output
     assert 'Timeout' in p.output and 'in _bounded' in p.output, p.output
