@@ -26,8 +26,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.nmpc_closed_loop import JIT, Ours, git_state, load, node_params, peers, print_table, problem_of, \
+from bench.nmpc_closed_loop import JIT, Ours, git_state, node_params, peers, print_table, problem_of, \
     run_once, summarize  # noqa: E402
+from bench import machine  # noqa: E402
 from bench.peers.closed_loop import Plant  # noqa: E402
 from bench.peers.common import versions  # noqa: E402
 from nmpc_ros import problems  # noqa: E402
@@ -91,7 +92,7 @@ def main():
     start = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   '
           f'({versions(("casadi", "do-mpc"))}; core {git_state()})')
-    print(f'load average at start: {load()}')
+    print(f'at start: {machine.state()}')
     p0 = node_params('fatrop')
     p = problem_of(p0, problems.model_of(p0))
     print('C step alone (example program, 100 steps per run):')
@@ -128,7 +129,7 @@ def main():
     ratio = [f[0] / c[0] for f, c in zip(node['fatrop'], node['codegen'])]
     print(f'  fatrop / codegen solve time in the node: {np.median(ratio):.1f}x (runs '
           f'{", ".join(f"{r:.1f}" for r in ratio)})')
-    print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
+    print(f'\nat end: {machine.state()}; total benchmark time {time.perf_counter() - start:.0f} s')
 
 
 if __name__ == '__main__':

@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench import machine  # noqa: E402
 from bench.peers.common import dynamics, versions  # noqa: E402
 from bench.trajopt import cartpole_params, problem_of  # noqa: E402
 from nmpc_ros import planner  # noqa: E402
@@ -243,7 +244,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.repeats < 3:
         ap.error('--repeats: at least 3 (medians)')
-    print(versions(['crocoddyl', 'casadi', 'numpy']), f'| load {os.getloadavg()[0]:.2f} | threads {THREADS}')
+    print(versions(['crocoddyl', 'casadi', 'numpy']), f'| threads {THREADS} | {machine.state()}')
     bad = unicycle(args.repeats) + cartpole(args.repeats)
     for b in bad:
         print('FAILED:', b)

@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench import nmpc_node_rate as rate  # noqa: E402  (claims a private ROS domain on import)
+from bench import machine, nmpc_node_rate as rate  # noqa: E402  (claims a private ROS domain on import)
 from nmpc_ros import dds  # noqa: E402
 
 dds.apply(os.environ)   # the nodes' loopback profile, for this process and the readers it starts
@@ -85,8 +85,8 @@ def main():
     ap.add_argument('--readers', type=int, nargs='+', default=[1, 2])
     ap.add_argument('--publishes', type=int, default=1000)
     args = ap.parse_args()
-    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; load '
-          f'average {os.getloadavg()[0]:.2f})')
+    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; '
+          f'{machine.state()})')
     rclpy.init()
     node = rclpy.create_node('dds_write_bench')
     try:
@@ -99,7 +99,7 @@ def main():
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    print(f'load average at the end {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
+    print(f'at the end: {machine.state()}')
 
 
 if __name__ == '__main__':

@@ -19,7 +19,6 @@ factorization would be 3.
 """
 import argparse
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -31,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 import casadi as ca  # noqa: E402
 
+from bench import machine  # noqa: E402
 from nmpc_ros import integrators, problems  # noqa: E402
 from nmpc_ros.control import settings  # noqa: E402
 from nmpc_ros.control.nmpc import NMPC  # noqa: E402
@@ -79,7 +79,7 @@ def main():
     ap.add_argument('--plot', type=Path, default=ROOT / 'out' / 'horizon_scaling.png')
     args = ap.parse_args()
     started = time.perf_counter()
-    print(f'load average at start: {"/".join(f"{v:.2f}" for v in os.getloadavg())} (2 cores); {args.steps} '
+    print(f'at start: {machine.state()}; {args.steps} '
           f'steps per case from a {TILT} rad tilt')
     print(f'{"solver":8} ' + ' '.join(f'N={n:<7}' for n in args.horizons) + '  slope   (median ms per step)')
     table = {}
@@ -109,7 +109,7 @@ def main():
     ax.legend()
     args.plot.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.plot, dpi=100, bbox_inches='tight')
-    print(f'plot: {args.plot}; load average at end: {"/".join(f"{v:.2f}" for v in os.getloadavg())}; '
+    print(f'plot: {args.plot}; at end: {machine.state()}; '
           f'total {time.perf_counter() - started:.0f} s')
 
 

@@ -104,10 +104,11 @@ def main() -> int:
     if os.geteuid() != 0 or not shutil.which('ip'):
         print('multi_host: skipped (needs root and iproute2\'s ip: it creates network namespaces)')
         return 0
+    import machine
     import nmpc_node_rate as node_rate   # a private ROS domain and the ROS environment (rclpy not started yet)
     os.environ.update(FASTRTPS_DEFAULT_PROFILES_FILE=str(PROFILE), ROS_AUTOMATIC_DISCOVERY_RANGE='SYSTEM_DEFAULT')
     print(f'command: {Path(sys.executable).name} {" ".join(sys.argv)}   (ROS_DOMAIN_ID {node_rate.DOMAIN}, '
-          f'{PROFILE.relative_to(ROOT)}; load average {node_rate.load()} (1/5/15 min, {os.cpu_count()} cores))')
+          f'{PROFILE.relative_to(ROOT)}; {machine.state()})')
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))   # cleanup below on SIGTERM too
     procs, code = [], 1
     try:
@@ -157,7 +158,7 @@ def main() -> int:
         for p in procs:
             if code or codes.get(p.name):
                 print(f'--- {p.name}, its last output:\n' + '\n'.join(p.lines[-30:]))
-    print(f'load average at end: {node_rate.load()}')
+    print(f'at end: {machine.state()}')
     return code
 
 

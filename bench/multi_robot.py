@@ -27,6 +27,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
+import machine  # noqa: E402
 import nmpc_node_rate as node_rate  # noqa: E402  (also for its side effect: a private ROS domain, the ROS environment)
 from nmpc_ros import dds  # noqa: E402
 
@@ -232,7 +233,7 @@ def main():
                     'larger K are skipped then: they only load the machine more)')
     args = ap.parse_args()
     print(f'command: {Path(sys.executable).name} {" ".join(sys.argv)}   (ROS_DOMAIN_ID {node_rate.DOMAIN}; '
-          f'load average {node_rate.load()} (1/5/15 min, {os.cpu_count()} cores))', flush=True)
+          f'{machine.state()})', flush=True)
     rclpy.init()
     executor = SingleThreadedExecutor()
     rows = []
@@ -249,7 +250,7 @@ def main():
         executor.shutdown()
         rclpy.try_shutdown()
     print_table(rows)
-    print(f'load average at end: {node_rate.load()}')
+    print(f'at end: {machine.state()}')
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1, default=float))
 

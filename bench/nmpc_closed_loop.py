@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench import machine  # noqa: E402
 from bench.peers.closed_loop import Controller, Loop, Plant, Tracking, outcome, stats_ms  # noqa: E402
 from bench.peers.common import versions  # noqa: E402
 from bench.peers.opti_nmpc import OptiNMPC  # noqa: E402
@@ -222,10 +223,6 @@ def git_state() -> str:
     return f'HEAD {head}' + (f', uncommitted: {", ".join(dirty)}' if dirty else '')
 
 
-def load() -> str:
-    return '/'.join(f'{v:.2f}' for v in os.getloadavg()) + f' (1/5/15 min, {os.cpu_count()} cores)'
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--runs', type=int, default=3, help='closed loops per controller (>= 1), pooled')
@@ -239,7 +236,7 @@ def main():
     start = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   '
           f'({versions(("casadi", "do-mpc"))}; core {git_state()})')
-    print(f'load average at start: {load()}')
+    print(f'at start: {machine.state()}')
     p0 = node_params('fatrop')
     p = problem_of(p0, problems.model_of(p0))
     print(f'problem: {p}; plant: Kelly equations, RK4 at 1 ms, ZOH\n')
@@ -259,7 +256,7 @@ def main():
     print(LEGEND)
     print_ratios(rows)
     print_split_target(rows, next((c for c in controllers if c.name == 'ours rti_split'), None))
-    print(f'\nload average at end: {load()}; total benchmark time {time.perf_counter() - start:.0f} s')
+    print(f'\nat end: {machine.state()}; total benchmark time {time.perf_counter() - start:.0f} s')
 
 
 if __name__ == '__main__':

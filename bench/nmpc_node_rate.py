@@ -58,6 +58,7 @@ def claim_domain_id():
 
 DOMAIN, _LOCK = claim_domain_id()
 os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED='1')
+from bench import machine  # noqa: E402
 from nmpc_ros import dds  # noqa: E402
 
 dds.apply(os.environ)  # before rclpy: this observer on the nodes' DDS profile (loopback only), as under `make`
@@ -352,10 +353,6 @@ def print_summary(runs: list):
           f'steps {each(lambda lat, *_: lat["steps"], "d")}')
 
 
-def load() -> str:
-    return '/'.join(f'{v:.2f}' for v in os.getloadavg())
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--duration', type=float, default=30.0, help='seconds of closed loop to record')
@@ -378,7 +375,7 @@ def main():
     sim_params = {'publish_rate': args.rate} if args.rate > 100.0 else {}
     started = time.perf_counter()
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {DOMAIN}, DDS profile '
-          f'{os.environ.get(dds.PROFILE_ENV) or "none"}; load average {load()} (1/5/15 min, {os.cpu_count()} cores))')
+          f'{os.environ.get(dds.PROFILE_ENV) or "none"}; {machine.state()})')
     rclpy.init()
     executor = SingleThreadedExecutor()
     runs = []
@@ -395,7 +392,7 @@ def main():
         rclpy.try_shutdown()
     if len(runs) > 1:
         print_summary(runs)
-    print(f'load average at end: {load()}; total benchmark time {time.perf_counter() - started:.0f} s')
+    print(f'at end: {machine.state()}; total benchmark time {time.perf_counter() - started:.0f} s')
 
 
 if __name__ == '__main__':

@@ -18,7 +18,6 @@ fatrop+jit: fatrop with the NLP's functions compiled (bench/trajopt.py's options
 by this process first if missing, so that the node loads it at start-up.
 """
 import argparse
-import os
 import shlex
 import sys
 import time
@@ -27,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench import nmpc_node_rate as rate  # noqa: E402  (claims a private ROS domain on import)
+from bench import machine, nmpc_node_rate as rate  # noqa: E402  (claims a private ROS domain on import)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from nmpc_interfaces.srv import PlanTrajectory  # noqa: E402
@@ -105,8 +104,8 @@ def main():
     ap.add_argument('--requests', type=int, default=20, help='timed requests per solver (after the first)')
     ap.add_argument('--solvers', nargs='+', default=['ipopt', 'fatrop', 'fatrop+jit'], choices=list(VARIANTS))
     args = ap.parse_args()
-    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; load '
-          f'average {os.getloadavg()[0]:.2f})')
+    print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (ROS_DOMAIN_ID {rate.DOMAIN}; '
+          f'{machine.state()})')
     rclpy.init()
     node = rclpy.create_node('planner_service_bench')
     executor = SingleThreadedExecutor()
@@ -137,7 +136,7 @@ def main():
     print(f'floor, back to back: round trip to {ECHO.name} (the same {shape[0]}-point response, no work): median '
           f'{1e3 * np.median(back):.2f} ms, p95 {1e3 * np.percentile(back, 95):.2f} ms. The idle floors bound '
           'the target from below')
-    print(f'load average at the end {" ".join(f"{v:.2f}" for v in os.getloadavg())}')
+    print(f'at the end: {machine.state()}')
 
 
 if __name__ == '__main__':

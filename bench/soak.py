@@ -25,6 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
+import machine  # noqa: E402
 import nmpc_node_rate  # noqa: E402,F401  (imported for its side effect: a private ROS domain, the ROS environment)
 from nmpc_ros import dds  # noqa: E402
 
@@ -158,7 +159,7 @@ def main() -> int:
         return 1
     pids = {p: name_of(p) for p in [launch.pid] + children(launch.pid)}
     print(f'soak: {args.duration:.0f} s, {args.load} busy processes, nodes {sorted(pids.values())}, '
-          f'load average at start {os.getloadavg()[0]:.2f}', flush=True)
+          f'at start: {machine.state()}', flush=True)
 
     samples, start = [], time.monotonic()
     next_push, next_plan, next_sample, sign = start + PUSH_EVERY_S, start + PLAN_EVERY_S, start + args.sample, 1.0

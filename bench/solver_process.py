@@ -8,7 +8,6 @@ first solve).
     python bench/solver_process.py [--steps 300]
 """
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -17,6 +16,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from bench import machine  # noqa: E402
 from nmpc_ros import config, problems  # noqa: E402
 from nmpc_ros.control import settings  # noqa: E402
 from nmpc_ros.control.supervisor import ControlLoop  # noqa: E402
@@ -87,7 +87,7 @@ def main() -> int:
         for out, f in pair if k % 2 else pair[::-1]:
             out.append(timed(f, **a))
         trip.append(timed(echo, **a))
-    print(f'{len(calls)} solves of the cart-pole NMPC (fatrop, JIT), load average {os.getloadavg()[0]:.2f}')
+    print(f'{len(calls)} solves of the cart-pole NMPC (fatrop, JIT); {machine.state()}')
     row('in-process', inside)
     row('in a SolverProcess', outside)
     row('difference (per solve)', np.subtract(outside, inside))

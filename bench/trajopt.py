@@ -11,7 +11,6 @@ calls on the built problem, ``build`` the one-time set-up. An idle machine gives
 """
 import argparse
 import math
-import os
 import shlex
 import sys
 import time
@@ -20,6 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench import machine  # noqa: E402
 from bench.peers import opti  # noqa: E402
 from bench.peers.common import Case, Problem, Result, versions  # noqa: E402
 from nmpc_ros import planner, problems, transcription  # noqa: E402
@@ -114,10 +114,6 @@ def measure(cases: list, repeats: int) -> list:
     return [case.result() for case in cases]
 
 
-def load() -> str:
-    return ' '.join(f'{v:.2f}' for v in os.getloadavg())
-
-
 def ms(seconds: float) -> str:
     return '-' if math.isnan(seconds) else f'{seconds * 1e3:.1f}'
 
@@ -198,7 +194,7 @@ def main():
     pl = planner.Planner(params)
     problem = problem_of(pl)
     print(f'command: {shlex.join([Path(sys.executable).name, *sys.argv])}   (medians of {args.repeats} solves; '
-          f'{versions(("casadi", "drake"))}; load average {load()})')
+          f'{versions(("casadi", "drake"))}; {machine.state()})')
     print(f'problem: {problem}\n')
     cases = [OursCase(pl, m, N) for m in args.methods for N in args.knots]
     for impl, (methods, changes) in VARIANTS.items():
@@ -210,7 +206,7 @@ def main():
     print_table(rows, ours)
     print(LEGEND)
     print_ratios(rows, ours)
-    print(f'\ntotal benchmark time {time.perf_counter() - start:.0f} s; load average at the end {load()}')
+    print(f'\ntotal benchmark time {time.perf_counter() - start:.0f} s; at the end: {machine.state()}')
 
 
 if __name__ == '__main__':

@@ -1,0 +1,44 @@
+"""What a benchmark's absolute times depend on besides the code: the machine's load and its speed when it ran.
+
+On this kind of VM the same work takes up to three times longer in a slow stretch than in a fast one,
+with the load average near zero in both (the host's other guests, CPU frequency). The speed probe
+times a fixed single-threaded workload, so two runs' absolute figures can be compared: a run whose probe
+took twice as long ran on a machine twice as slow. Ratios against a peer measured in the same run do not
+need it.
+"""
+import os
+import statistics
+import time
+
+PROBE_REPEATS = 5
+PROBE_N = 200_000  # iterations of the probe's loop (about 15-40 ms here, by the machine's speed)
+
+
+def load() -> str:
+    """The load average, '1/5/15 min (cores)'."""
+    return '/'.join(f'{v:.2f}' for v in os.getloadavg()) + f' (1/5/15 min, {os.cpu_count()} cores)'
+
+
+def _workload() -> int:
+    """Interpreter work of the kind a benchmark's Python side does: integer arithmetic, a dict, a list."""
+    seen, out = {}, []
+    for i in range(PROBE_N):
+        seen[i & 1023] = i * i
+        if i % 97 == 0:
+            out.append(seen[i & 1023] % 7)
+    return sum(out)
+
+
+def speed() -> float:
+    """The probe's median time [ms] over PROBE_REPEATS runs (lower: a faster machine); about 0.1-0.2 s."""
+    times = []
+    for _ in range(PROBE_REPEATS):
+        start = time.perf_counter()
+        _workload()
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
+
+
+def state() -> str:
+    """'load average …; speed probe … ms': what to print beside a benchmark's figures, at its start and end."""
+    return f'load average {load()}; speed probe {speed():.1f} ms (bench/machine.py: lower is faster)'
