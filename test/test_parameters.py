@@ -43,3 +43,13 @@ def test_in_a_namespace_the_advice_is_a_params_file():
     for r, param in zip(reasons, ('publish_rate', 'knots')):
         assert r.endswith(f'give it in a params file under /robot1/sim_node: (ros__parameters; rcl cannot parse '
                           f'-p /robot1/sim_node:{param}:=…)'), r
+
+
+def test_a_rule_by_the_name_a_remapping_replaced_is_named():
+    argv = ['--ros-args', '-r', '__node:=sim2', '-p', 'sim_node:publish_rate:=50.0', '-p', 'sim2:real_time_factor:=0.5',
+            '-p', 'planner_node:knots:=3']   # (another node's rule: not this node's, by either name)
+    reasons = shadowed('sim2', '/', argv, {'publish_rate': 100.0, 'real_time_factor': 0.5}, 'sim_node')
+    assert reasons == ['-p sim_node:publish_rate:=50.0 does not reach sim2: the node is renamed (-r __node:=sim2), '
+                       'and rcl applies a -p rule by the name in effect; give it for this node: '
+                       '-p sim2:publish_rate:=50.0']
+    assert shadowed('sim_node', '/', argv[2:], {'publish_rate': 50.0, 'real_time_factor': 1.0}, 'sim_node') == []

@@ -165,6 +165,9 @@ def test_a_push_too_strong_for_the_model_restarts_it_and_says_so(ros, at_rest):
                                             (['-r', '__ns:=/robot1', '-p', 'sim_node:publish_rate:=50.0'],
                                              r'does not reach /robot1/sim_node: .* give it in a params file '
                                              r'under /robot1/sim_node:'),
+                                            (['-r', '__node:=sim2', '-p', 'sim_node:publish_rate:=50.0'],
+                                             r'does not reach sim2: the node is renamed .* give it for this node: '
+                                             r'-p sim2:publish_rate:=50.0'),
                                             # a rule rcl cannot parse (every node's runner): no traceback
                                             (['-p', 'publish_rate=50.0'], r"\[FATAL\] invalid ROS arguments: Couldn't "
                                              r"parse parameter override rule: '-p publish_rate=50.0'.* \(a parameter "

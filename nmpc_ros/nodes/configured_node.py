@@ -27,7 +27,7 @@ class ConfiguredNode(Node):
     def __init__(self, name: str, schema):
         super().__init__(name, allow_undeclared_parameters=True)
         parameters.declare_overrides(self, schema)
-        self.p = parameters.load(self, schema)
+        self.p = parameters.load(self, schema, name)
         self.schema = {p.name: p for p in schema}
         self.live = {}
         self.add_on_set_parameters_callback(self._on_set_parameters)

@@ -25,8 +25,9 @@ def declare_overrides(node, schema):
     node.declare_parameters('', given, ignore_override=True)
 
 
-def load(node, schema) -> dict:
-    """Typed values of ``schema`` for ``node`` (its launch's parameters declared: declare_overrides).
+def load(node, schema, default_name: str) -> dict:
+    """Typed values of ``schema`` for ``node`` (its launch's parameters declared: declare_overrides), whose
+    name in the code is ``default_name`` (before a remapping).
 
     Parameters the launch gave are already declared; the rest are declared here with their defaults and
     descriptions so that ``ros2 param list/describe`` shows them (an empty list, whose type rclpy cannot
@@ -41,7 +42,7 @@ def load(node, schema) -> dict:
     values = {n: node.get_parameter(n).value for n in names}
     values = {n: (list(v) if hasattr(v, 'tolist') or isinstance(v, (list, tuple)) else v)
               for n, v in values.items() if v is not None}
-    bad = shadowed(node.get_name(), node.get_namespace(), sys.argv, values)
+    bad = shadowed(node.get_name(), node.get_namespace(), sys.argv, values, default_name)
     try:
         checked = validate(schema, values, ignore=ROS_OWN)
     except ParameterError as e:   # (every problem at once)
@@ -51,9 +52,11 @@ def load(node, schema) -> dict:
     return checked
 
 
-def shadowed(name: str, namespace: str, argv, values: dict) -> list:
+def shadowed(name: str, namespace: str, argv, values: dict, default_name: str = '') -> list:
     """Why each ``-p`` rule of ``argv`` that should set a parameter of the node ``name`` in ``namespace`` ('/'
     for none) did not take effect in ``values`` (its parameters), as rcl leaves such rules without a word:
+    - a rule for the node by its name in the code, ``default_name``, when a remapping renamed it
+      (``-r __node:=other``): rcl applies a rule by the name in effect;
     - a rule for every node (no node prefix: rcl parses no wildcard in one) loses to a params file's entry
       under the node's own name, wherever the two stand on the command line;
     - a rule for this node (``-p name:param:=value``) giving another type than its params file's entry is
@@ -66,7 +69,10 @@ def shadowed(name: str, namespace: str, argv, values: dict) -> list:
     reasons = []
     last = {(node, param): raw for node, param, raw in rules(argv)}   # (a rule given twice: rcl keeps the last)
     for (node, param), raw in last.items():
-        if node == '' and param in values and not _same(values[param], typed(raw)):
+        if node and node == default_name != name:
+            reasons.append(f'-p {node}:{param}:={raw} does not reach {fqn}: the node is renamed (-r __node:={name}), '
+                           'and rcl applies a -p rule by the name in effect; ' + where.format(param, raw))
+        elif node == '' and param in values and not _same(values[param], typed(raw)):
             reasons.append(f'-p {param}:={raw} does not take effect: a value for {fqn} itself ({param}: '
                            f'{values[param]!r}, from a params file{f" or a -p {name}:{param}" if plain else ""}) '
                            'wins over one given for every node; ' + where.format(param, raw))
