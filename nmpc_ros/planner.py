@@ -2,6 +2,7 @@
 
 The same core serves the planner node's service, ``nmpc-ros plan`` and the benchmarks.
 """
+import time
 from dataclasses import dataclass
 from typing import Optional
 
@@ -234,6 +235,7 @@ class Planner:
             raise PlanRequestError(str(e)) from e
         T_guess = float(np.mean(p['time_bounds'])) if free else horizon
         guess = self._guess(start, goal, T_guess, solver.transcription.ocp)
+        started = time.perf_counter()
         try:
             if self.stopped and method not in ddp.METHODS:   # (stop() stops the solvers it finds: this may be new)
                 raise SolveAbandoned('the planner was stopped')
@@ -241,8 +243,8 @@ class Planner:
                                 goal_ub=np.where(np.isnan(goal), np.inf, goal), reference=self._reference(goal),
                                 guess=guess, **({'listener': listener} if getattr(solver, 'progress', None) else {}))
         except SolveAbandoned as e:
-            return Plan(p['robot'], method, _unsolved(solver.transcription, guess, str(e), p['solve_timeout']),
-                        False, f'{p["solver"]}: {e}')
+            unsolved = _unsolved(solver.transcription, guess, str(e), time.perf_counter() - started)
+            return Plan(p['robot'], method, unsolved, False, f'{p["solver"]}: {e}')
         ok = traj.success and np.all(np.isfinite(traj.x)) and np.all(np.isfinite(traj.u))
         # a start outside the bounds is planned (a plan may lead back inside); a failure says so
         outside = '' if ok else problems.outside_bounds(self.model, start, *self.x_bounds)
@@ -278,7 +280,7 @@ class Planner:
 
 def _unsolved(tr, guess, status: str, seconds: float) -> Trajectory:
     """The initial guess ``guess`` (t, x, u, T) at the knots of ``tr``, as the trajectory of a solve that
-    did not answer (success False, no cost)."""
+    did not answer (success False, no cost) after ``seconds`` (its solve_time)."""
     w = tr.initial_guess(*guess)
     v = tr.read(w, tr.parameters(guess[1][0], guess[3], np.zeros(tr.ocp.nr)))
     return Trajectory(t=np.linspace(0.0, guess[3], tr.N + 1), x=v['X'], u=v['U'], success=False, status=status,

@@ -137,6 +137,7 @@ def test_a_fatrop_solve_not_answered_within_solve_timeout_is_abandoned():
     plan = pl.plan(knots=20)
     assert not plan.success and 'fatrop: no answer within 0.0001 s: solve abandoned' in plan.message
     assert np.all(np.isfinite(plan.trajectory.x)) and np.all(np.isfinite(plan.trajectory.u))
+    assert 1e-4 <= plan.trajectory.solve_time < 5.0   # the wait it gave up after, not a figure of its own
     pl.solver_for('hermite_simpson', 20, False).solver.deadline = 30.0  # the next solve: a new child
     assert pl.plan(knots=20).success
 
@@ -181,6 +182,14 @@ def test_stop_ends_a_running_ipopt_solve_at_its_next_iteration_and_every_later_o
     for knots in (20, 10):   # (10: a solver the stop did not see)
         plan = pl.plan(knots=knots)
         assert not plan.success and plan.message == 'ipopt: the planner was stopped', plan.message
+
+
+def test_a_stopped_fatrop_plan_reports_the_time_it_ran_not_the_solve_timeout():
+    pl = planner_for('cartpole', solver='fatrop')   # (solve_timeout 30 s)
+    pl.stop()
+    plan = pl.plan(knots=10)
+    assert not plan.success and plan.message == 'fatrop: the planner was stopped', plan.message
+    assert plan.trajectory.solve_time < 1.0, plan.trajectory.solve_time
 
 
 def test_a_failed_plan_from_a_start_outside_the_state_bounds_says_so(cartpole_planner):
