@@ -15,20 +15,23 @@ def settle_time(t, error, tol: float):
     return float(t[outside[-1] + 1])
 
 
-def summarize(t, x, tu, u, goal, watch, tol, angles=()) -> dict:
+def summarize(t, x, tu, u, goal, watch, tol, angles=(), since=None) -> dict:
     """t (M,) [s], x (M, nx) recorded states; tu (K,), u (K, nu) recorded commands; goal (nx,); ``watch``:
     indices of the states whose settling is timed, each within its ``tol`` (same length) of the goal, from
-    the first command on (angles: indices wrapped to within π of the goal). Control starts at the first
-    non-zero command (zeros are the safe command)."""
+    the first command on, or from ``since`` [s] if later (the goal's last change; angles: indices wrapped to
+    within π of the goal). Control starts at the first non-zero command (zeros are the safe command);
+    settle_time_s counts from ``judged_from_s``, the later of the two."""
     watch, tol = list(watch), np.asarray(tol, float)
     xw = np.array([wrap_near(xi, goal, list(angles)) for xi in x])
     err = np.abs(xw[:, watch] - goal[watch]) / tol    # < 1: within tolerance
     active = np.flatnonzero(np.any(np.asarray(u).reshape(len(tu), -1) != 0, axis=1)) if len(tu) else []
     start = float(tu[active[0]]) if len(active) else float(t[0])
-    after = t >= start
+    judged = start if since is None else max(start, float(since))
+    after = t >= judged
     settled = settle_time(t[after], err[after].max(axis=1), 1.0) if after.any() else None
     return {'samples': int(len(t)), 'duration_s': float(t[-1] - t[0]) if len(t) else 0.0,
-            'control_start_s': start, 'settle_time_s': None if settled is None else settled - start,
+            'control_start_s': start, 'judged_from_s': judged,
+            'settle_time_s': None if settled is None else settled - judged,
             'held_s': None if settled is None else float(t[-1] - settled),
             'final_error': (np.abs(xw[-1, watch] - goal[watch])).tolist(), 'final_state': xw[-1].tolist(),
             'goal': np.asarray(goal).tolist(),

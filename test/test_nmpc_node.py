@@ -271,6 +271,26 @@ def test_a_planner_query_never_moves_the_robot(ros, tmp_path):
     assert s['final_state_error_norm'] < 0.05, s
 
 
+@pytest.mark.slow   # `make test-slow` (CI runs it)
+def test_the_summary_judges_a_run_against_the_setpoint_set_live(ros, tmp_path):
+    """Setpoint mode: once the pole is up, the setpoint moves the cart 0.5 m (ros2 param set). The launch's
+    summary judges the run against that setpoint, from when it was set, and says so (it judged the
+    configured one: a whole-state error of 0.5)."""
+    summary = tmp_path / 'summary.json'
+    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'setpoint', '--duration', 12, '--out', tmp_path,
+                         '--summary', summary))
+    ros.messages(JointState, '/joint_states', 1, timeout=180.0, where=lambda m: upright_near(m, 0.0))
+    assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful
+    ros.spin_until(lambda: launch.proc.poll() is not None, 60.0)
+    assert launch.wait(5.0) == 0, launch.output
+    s = json.loads(summary.read_text())
+    assert s['goal'] == pytest.approx([0.5, np.pi, 0.0, 0.0]) and len(s['setpoint_changes']) == 1, s
+    changed = s['setpoint_changes'][0]['time_s']
+    assert s['judged_from_s'] == changed and changed > s['control_start_s'], s
+    assert s['success'] and s['final_state_error_norm'] < 0.05, s
+    assert 'after the setpoint set live at' in launch.output, launch.output
+
+
 def set_parameter(ros, name, value):
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter

@@ -107,3 +107,16 @@ def test_touchdown_and_fuel_figures_against_hand_values():
     u = np.stack([2.0 * np.ones_like(t), np.zeros_like(t)], axis=1)
     assert control_integral(t, u, [1.0, 0.0], 1.0, 1.0 + td['time_s']) == pytest.approx(17.0)
     assert touchdown(t, x + [0, 20, 0, 0, 0, 0], np.zeros(6), 1, 0.5, [0], [0.2], 0.0) is None
+
+
+def test_settling_after_a_goal_change_counts_from_the_change():
+    """A setpoint set live at 4 s: the run is judged against it from then on (hand values)."""
+    t = np.arange(0.0, 10.0, 0.5)
+    x = np.where(t < 6.0, 0.0, 1.0)[:, None]   # at 0 until 6 s, then at the new goal 1
+    u = np.where(t >= 1.0, 1.0, 0.0)[:, None]  # control from 1 s on
+    before = summarize(t, x, t, u, np.array([0.0]), [0], [0.1])
+    assert before['settle_time_s'] is None and before['judged_from_s'] == 1.0
+    after = summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=4.0)
+    assert after['judged_from_s'] == 4.0 and after['settle_time_s'] == pytest.approx(2.0)
+    assert after['held_s'] == pytest.approx(3.5) and after['final_error'] == [0.0]
+    assert summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=0.5)['judged_from_s'] == 1.0

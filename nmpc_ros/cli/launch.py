@@ -318,7 +318,7 @@ def summary_setup(robot: str, params_files, settings: dict) -> dict:
 def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
     """Adds the robot's own figures to summary ``s`` (touchdown, minima, error to the plan, fuel) and its
     verdict ``success`` by the config's criterion, within the actuator limits and without NaN."""
-    sec, model, goal = what['section'], what['model'], what['goal']
+    sec, model, goal = what['section'], what['model'], np.asarray(s['goal'])
     end = t[-1]
     if what['touchdown'] is not None:
         s['touchdown'] = touchdown(t, x, goal, what['touchdown'], sec['touchdown_height'], what['watch'],
@@ -356,7 +356,12 @@ def report(args, recorder, what, ns=''):
         print('[launch] no closed-loop data recorded')
         return
     model, goal, nmpc = what['model'], what['goal'], what['nmpc']
-    s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'])
+    changes = recorder.setpoints if nmpc['mode'] == 'setpoint' else []   # (the setpoint is live in that mode only)
+    if changes:   # judged against the setpoint in effect at the end, from when it was set
+        goal = changes[-1][1]
+    s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'],
+                  since=changes[-1][0] if changes else None)
+    s['setpoint_changes'] = [{'time_s': tc, 'setpoint': g.tolist()} for tc, g in changes]
     st = np.array(recorder.solve_times)
     rates = [float(r[2]['rate_hz']) for r in recorder.reports if 'rate_hz' in r[2]]
     s.update(robot=args.robot, mode=nmpc['mode'], namespace=ns or '/',
@@ -379,7 +384,7 @@ def report(args, recorder, what, ns=''):
     else:
         plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
                  f'{args.robot} closed loop, {s["mode"]} mode',
-                 None if s['settle_time_s'] is None else s['control_start_s'] + s['settle_time_s'], what['angles'])
+                 None if s['settle_time_s'] is None else s['judged_from_s'] + s['settle_time_s'], what['angles'])
     s['plot'] = str(plot)
     print(format_summary(s, what['section'], model))
     if follows:
@@ -415,8 +420,11 @@ def format_summary(s, sec, model) -> str:
                    f'{o["amplitude"]:.4f} rad, configured {o["configured_amplitude"]:g}; max |x - Φ(θ)| '
                    f'{o["max_constraint_error"]:.4f} m)')
     else:
+        changes = s.get('setpoint_changes')
+        since = (f'the setpoint set live at {changes[-1]["time_s"]:.2f} s of sim time' +
+                 (f' (the last of {len(changes)})' if len(changes) > 1 else '')) if changes else 'the first command'
         verdict = f'  settled ({watched}): ' + ('never' if s['settle_time_s'] is None else
-                                              f'{s["settle_time_s"]:.2f} s after the first command (held {s["held_s"]:.2f} s)')
+                                              f'{s["settle_time_s"]:.2f} s after {since} (held {s["held_s"]:.2f} s)')
     lines = [
         f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time: '
         f'{"success" if s["success"] else "FAILED"}', verdict,

@@ -6,9 +6,11 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import parameter_value_to_python
 from rclpy.signals import SignalHandlerOptions
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_parameter_events
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -21,15 +23,19 @@ DEPARTED_S = 1.0   # [s] close() waits this long at most for the stopped nodes t
 
 class Recorder:
     """Keeps joint_states (as model states), effort_controller/commands (odom and cmd_vel for a mobile
-    base, see robot_io), the controller's per-step solve times from /diagnostics and the planner's last
-    plan (t, x, u) (``plan``), all of the robot in ``namespace`` ('' or e.g. '/robot1'). Commands carry no stamp: their arrival times are mapped to sim time
-    through the states' stamps against their own arrival times (a straight-line fit; the sim is paced)."""
+    base, see robot_io), the controller's per-step solve times from /diagnostics, the planner's last
+    plan (t, x, u) (``plan``) and each setpoint the controller took while running (``setpoints``: (sim time
+    [s], state (nx,)), from /parameter_events: a ``ros2 param set`` or a ~/setpoint message), all of the
+    robot in ``namespace`` ('' or e.g. '/robot1'). Commands carry no stamp: their arrival times are mapped
+    to sim time through the states' stamps against their own arrival times (a straight-line fit; the sim
+    is paced)."""
 
     def __init__(self, model, namespace: str = ''):
         self.model = model
         self.control_status = status_name(namespace, 'nmpc_node', 'control')
         self.t, self.x, self.arrived, self.tu, self.u = [], [], [], [], []
-        self.solve_times, self.reports, self.plan = [], [], None
+        self.solve_times, self.reports, self.plan, self.setpoints = [], [], None, []
+        self.controller = f'{namespace.rstrip("/")}/nmpc_node'   # its full name, as parameter events give it
         self.acting = False   # a command other than all zeros (the safe command while starting) has come
         self.acting_since = None   # sim time [s] of the latest state when it came
         self.recording = True
@@ -42,6 +48,8 @@ class Recorder:
         self.node.create_subscription(JointTrajectory, 'planner_node/trajectory', self.on_plan,
                                       QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
+        self.node.create_subscription(ParameterEvent, '/parameter_events', self.on_parameter_event,
+                                      qos_profile_parameter_events)
         self.push_pub = self.node.create_publisher(WrenchStamped, 'sim_node/push', 10)
         self.reset_client = self.node.create_client(Trigger, 'sim_node/reset')
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -82,6 +90,13 @@ class Recorder:
                 values = {kv.key: kv.value for kv in status.values}
                 self.reports.append((int.from_bytes(status.level, 'little'), status.message, values))
                 self.solve_times += [float(v) for v in values.get('solve_times_ms', '').split()]
+
+    def on_parameter_event(self, msg):
+        if not self.recording or msg.node != self.controller:
+            return
+        for change in msg.changed_parameters:
+            if change.name == 'setpoint':
+                self.setpoints.append((self.sim_time(), np.asarray(parameter_value_to_python(change.value), float)))
 
     def push(self, force):
         """Ask the simulator for a push with ``force`` (3,) [N] on its default body."""
