@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from cases import block_move
-from nmpc_ros import solvers, transcription
+from nmpc_ros import problems, solvers, transcription
+from nmpc_ros.control import settings
+from nmpc_ros.control.nmpc import NMPC
 from nmpc_ros.ocp import PathConstraint
 from nmpc_ros.solvers import OCPSolver, merge
 
@@ -200,3 +202,36 @@ def test_options_the_cache_sets_itself_are_refused_with_the_reason(tmp_path, mon
     with pytest.raises(ValueError, match='set by the cache of compiled solvers|needs compiler: shell'):
         OCPSolver(tr, 'ipopt', solvers.merge({'jit': True, 'compiler': 'shell'}, option))
     assert not list(tmp_path.glob('*.so'))
+
+
+def codegen_controller():
+    """A pendulum NMPC whose solver is the generated C step (5 intervals, -O0: about a second to compile)."""
+    p = settings.configured('pendulum', solver='codegen', horizon_steps=5, **{'solver_options.codegen.cflags': ['-O0']})
+    return NMPC(problems.model_of(p), p, p['horizon_steps'], p['dt'])
+
+
+def test_the_c_step_library_is_cached_like_a_jit_solver(tmp_path, monkeypatch, capfd):
+    """The generated C step's library (solver: codegen) lands in the private fallback of a cache folder that
+    cannot be written, and one that does not match its checksum is rebuilt, not loaded (as solvers.cached)."""
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    monkeypatch.setenv('NMPC_ROS_CACHE', str(blocker / 'cache'))
+    monkeypatch.setenv('TMPDIR', str(tmp_path / 'tmp'))
+    (tmp_path / 'tmp').mkdir()
+    monkeypatch.setattr(tempfile, 'tempdir', None)  # re-read TMPDIR
+    monkeypatch.setattr(solvers, '_FALLBACKS', {})
+    codegen_controller()
+    said = capfd.readouterr().err
+    entry, = (e for e in (tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}').glob('codegen_*') if e.is_dir())
+    assert 'is not writable' in said and 'compiled codegen_' in said, said
+    library = entry / 'libnmpc.so'
+    assert solvers.intact(library)
+    data = library.read_bytes()
+    library.unlink()   # (a new file: the first controller still has the library mapped)
+    library.write_bytes(data[:1000])
+    codegen_controller()
+    said = capfd.readouterr().err
+    assert f'cache entry {entry} does not match its checksum' in said and 'compiled codegen_' in said, said
+    assert solvers.intact(library)
+    codegen_controller()
+    assert 'compiled' not in capfd.readouterr().err   # loaded

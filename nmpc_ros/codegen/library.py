@@ -2,8 +2,10 @@
 nlpsol it was generated from (``Step`` takes the same arguments and returns the same results).
 
 Libraries are cached like the JIT solvers (solvers.compiled): keyed by the NLP, the solver options, the
-compiler flags, the C sources in c/ and the CasADi version, under $NMPC_ROS_CACHE; a build holds a lock
-on its entry, works in a private folder and appears by an atomic rename only when complete.
+compiler flags, the C sources in c/ and the CasADi version, under $NMPC_ROS_CACHE (or the private fallback
+of one that cannot be written: solvers.writable_cache_dir); a build holds a lock on its entry, works in a
+private folder and appears by an atomic rename only when complete, with the library's SHA-256 beside it
+(``libnmpc.sha256``): a library that does not match it is rebuilt, never loaded.
 """
 import ctypes
 import fcntl
@@ -20,7 +22,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..solvers import cache_dir
+from ..solvers import digest, intact, writable_cache_dir
 from . import sources
 
 DEFAULT_CFLAGS = ('-O2',)
@@ -52,19 +54,22 @@ def cached(solver: ca.Function, tr, dt: float, max_iter: int, cflags) -> Path:
     blob = json.dumps([signature, solver.name(), str(solver), list(cflags), dt, max_iter, ca.__version__,
                        tr.lbw.tolist(), tr.ubw.tolist(), tr.lbg.tolist(), tr.ubg.tolist()]) + text
     key = hashlib.sha256(blob.encode()).hexdigest()[:20]
-    entry = cache_dir() / f'codegen_{solver.name()}_{key}'
-    entry.parent.mkdir(parents=True, exist_ok=True)
+    entry = writable_cache_dir() / f'codegen_{solver.name()}_{key}'
     with open(entry.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
-        if not (entry / 'libnmpc.so').is_file():
+        if entry.exists() and not intact(entry / 'libnmpc.so'):
+            print(f'[nmpc_ros] warning: cache entry {entry} does not match its checksum (truncated, corrupted or '
+                  'saved without one): rebuilding it', file=sys.stderr, flush=True)
+            shutil.rmtree(entry, ignore_errors=True)
+        if not entry.exists():
             started = time.monotonic()
             print(f'[nmpc_ros] generating and compiling the C step {entry.name} (a new problem: about a minute, '
                   f'once)', file=sys.stderr, flush=True)
             work = Path(tempfile.mkdtemp(prefix=f'{entry.name}.build-', dir=entry.parent))
             try:
                 sources.write(work, solver, tr, dt, max_iter)
-                build(work, cflags)
-                shutil.rmtree(entry, ignore_errors=True)
+                library = build(work, cflags)
+                library.with_suffix('.sha256').write_text(digest(library) + '\n')
                 os.replace(work, entry)  # atomic: the entry exists only complete
             finally:
                 shutil.rmtree(work, ignore_errors=True)
