@@ -72,7 +72,9 @@ class TestWithSimNode:
                                                (['echo', '/x', '--wait', '-5'], 'argument --wait: must be a finite'),
                                                (['echo', '/x', '--timeout', 'nan'], 'argument --timeout: must be'),
                                                (['topics', '--wait', 'abc'], "argument --wait: not a number: 'abc'"),
-                                               (['plan', '--service', '--wait', '-1'], 'argument --wait: must be')])
+                                               (['plan', '--service', '--wait', '-1'], 'argument --wait: must be'),
+                                               (['plan', '--service', '--timeout', '0'],
+                                                'argument --timeout: must be a finite number of seconds > 0, got 0')])
     def test_a_number_out_of_range_is_refused(self, args, problem, capsys):
         with pytest.raises(SystemExit) as exit:   # (argparse's refusal, before anything runs)
             parser().parse_args(args)

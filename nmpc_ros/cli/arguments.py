@@ -17,6 +17,14 @@ def seconds(text: str) -> float:
     return value
 
 
+def positive_seconds(text: str) -> float:
+    """A duration [s] that must pass: a finite number > 0."""
+    value = seconds(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f'must be a finite number of seconds > 0, got {text}')
+    return value
+
+
 def count(text: str) -> int:
     """A count: an integer >= 0."""
     try:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import planner, problems
 from ..plotting import plot_trajectory
-from .arguments import output_file, seconds
+from .arguments import output_file, positive_seconds, seconds
 
 DENSE_PLOT = 400
 JSON_KEYS = ('success', 'method', 'robot', 't', 'x', 'u', 'cost', 'solve_time_s', 'iterations')
@@ -34,7 +34,7 @@ def add_parser(sub):
     p.add_argument('--service-name', default='/planner_node/plan_trajectory',
                    help='with --service: the planner\'s action (the service\'s twin) to ask; it reports progress')
     p.add_argument('--wait', type=seconds, default=10.0, help='with --service: how long to wait for it [s]')
-    p.add_argument('--timeout', type=float, default=600.0,
+    p.add_argument('--timeout', type=positive_seconds, default=600.0,
                    help='with --service: give up when no answer comes within this long [s] (default 600)')
     p.add_argument('--progress', type=seconds, default=1.0, metavar='SECONDS',
                    help='print the solver\'s iterations of a solve running longer than this (default 1 s)')
@@ -65,9 +65,6 @@ def run(args) -> int:
                    method=args.method or cfg['method'], horizon=args.horizon,
                    free_final_time=True if args.free_time else None, robot=args.robot)
     dense = DENSE_PLOT if args.plot or args.execute else 0
-    if not args.timeout > 0:
-        print(f'invalid option: --timeout: must be > 0 s, got {args.timeout}', file=sys.stderr)
-        return 1
     try:   # before the solve, not after it
         output_file('--json', args.json)
         output_file('--plot', args.plot)
