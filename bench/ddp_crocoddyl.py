@@ -248,6 +248,7 @@ def main() -> int:
     bad = unicycle(args.repeats) + cartpole(args.repeats)
     for b in bad:
         print('FAILED:', b)
+    print(f'at end: {machine.state()}')
     return 1 if bad else 0
 
 

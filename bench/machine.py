@@ -11,12 +11,12 @@ import statistics
 import time
 
 PROBE_REPEATS = 5
-PROBE_N = 200_000  # iterations of the probe's loop (about 15-40 ms here, by the machine's speed)
+PROBE_N = 200_000  # iterations of the probe's loop (about 40 ms in a slow stretch here, CPython 3.11)
 
 
 def load() -> str:
-    """The load average, '1/5/15 min (cores)'."""
-    return '/'.join(f'{v:.2f}' for v in os.getloadavg()) + f' (1/5/15 min, {os.cpu_count()} cores)'
+    """The load average and the cores this process may use: 'a/b/c (1/5/15 min, N cores)'."""
+    return '/'.join(f'{v:.2f}' for v in os.getloadavg()) + f' (1/5/15 min, {len(os.sched_getaffinity(0))} cores)'
 
 
 def _workload() -> int:
@@ -30,7 +30,8 @@ def _workload() -> int:
 
 
 def speed() -> float:
-    """The probe's median time [ms] over PROBE_REPEATS runs (lower: a faster machine); about 0.1-0.2 s."""
+    """The probe's median time [ms] over PROBE_REPEATS runs (lower: a faster machine); about 0.1-0.2 s.
+    Comparable between runs on the same Python (the workload is interpreter work)."""
     times = []
     for _ in range(PROBE_REPEATS):
         start = time.perf_counter()

@@ -107,6 +107,7 @@ def main() -> int:
                     help='passed on to nmpc-ros launch (e.g. nmpc_node.solver=ipopt; repeatable)')
     args = ap.parse_args()
 
+    before = machine.state()   # (before the busy processes and the nodes start)
     shm_before = set(os.listdir(SHM))
     load = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(args.load)]
     log = open(Path(os.environ.get('TMPDIR', '/tmp')) / f'soak_{os.getpid()}.log', 'w')
@@ -159,7 +160,7 @@ def main() -> int:
         return 1
     pids = {p: name_of(p) for p in [launch.pid] + children(launch.pid)}
     print(f'soak: {args.duration:.0f} s, {args.load} busy processes, nodes {sorted(pids.values())}, '
-          f'at start: {machine.state()}', flush=True)
+          f'before the start: {before}', flush=True)
 
     samples, start = [], time.monotonic()
     next_push, next_plan, next_sample, sign = start + PUSH_EVERY_S, start + PLAN_EVERY_S, start + args.sample, 1.0
@@ -234,7 +235,7 @@ def main() -> int:
     print(json.dumps(figures, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps({'samples': samples, 'figures': figures}, indent=1))
-    print('soak:', 'OK' if ok else 'FAILED (see the figures)')
+    print('soak:', 'OK' if ok else 'FAILED (see the figures)', f'; after the end: {machine.state()}')
     return 0 if ok else 1
 
 

@@ -77,6 +77,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--steps', type=int, default=300, help='control steps of the closed loop (default 300)')
     args = ap.parse_args()
+    print(f'at start: {machine.state()}')
     function, calls = closed_loop_calls(args.steps)
     child, echo = SolverProcess(function, 10.0), SolverProcess(Echo(), 10.0)
     child(**calls[0])
@@ -87,7 +88,7 @@ def main() -> int:
         for out, f in pair if k % 2 else pair[::-1]:
             out.append(timed(f, **a))
         trip.append(timed(echo, **a))
-    print(f'{len(calls)} solves of the cart-pole NMPC (fatrop, JIT); {machine.state()}')
+    print(f'{len(calls)} solves of the cart-pole NMPC (fatrop, JIT); at end: {machine.state()}')
     row('in-process', inside)
     row('in a SolverProcess', outside)
     row('difference (per solve)', np.subtract(outside, inside))

@@ -153,7 +153,7 @@ def writable_cache_dir() -> Path:
     st = fallback.lstat()
     if fallback.is_symlink() or st.st_uid != os.getuid() or st.st_mode & 0o077:
         fallback = Path(tempfile.mkdtemp(prefix='nmpc_ros-cache-'))  # someone else's: one of our own
-    print(f'[nmpc_ros] warning: the JIT cache {folder} is not writable ({why}); using {fallback}',
+    print(f'[nmpc_ros] warning: the cache of compiled solvers {folder} is not writable ({why}); using {fallback}',
           file=sys.stderr, flush=True)
     _FALLBACKS[folder] = fallback
     return fallback
@@ -174,6 +174,22 @@ def intact(path: Path) -> bool:
         return path.with_suffix('.sha256').read_text().strip() == digest(path)
     except FileNotFoundError:
         return False
+
+
+def usable(library: Path, entry: Path = None) -> bool:
+    """True if the cached ``library`` matches its checksum (intact). Otherwise False, and its ``entry`` (the
+    library itself, or the folder that holds it), if there, is first moved out of the cache in one rename
+    (it raises rather than leave a half-removed entry) and deleted, with a warning."""
+    if intact(library):
+        return True
+    entry = library if entry is None else entry
+    if entry.exists():
+        print(f'[nmpc_ros] warning: cache entry {entry} does not match its checksum (truncated, corrupted or saved '
+              'without one): rebuilding it', file=sys.stderr, flush=True)
+        stale = Path(tempfile.mkdtemp(prefix=f'{entry.name}.stale-', dir=entry.parent))
+        os.replace(entry, stale / entry.name)
+        shutil.rmtree(stale, ignore_errors=True)
+    return False
 
 
 JIT_OPTIONS = ('jit', 'compiler', 'jit_options')  # how the code is compiled (rti_split: its own functions)
@@ -240,11 +256,7 @@ def cached(name: str, signature: str, opts: dict, what: str, jit_options: dict, 
     path = _entry(name, signature, opts)
     with open(path.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
-        if path.is_file() and not intact(path):
-            print(f'[nmpc_ros] warning: cache entry {path} does not match its checksum (truncated or corrupted): '
-                  'rebuilding it', file=sys.stderr, flush=True)
-            path.unlink()
-        if not path.is_file():
+        if not usable(path):
             _compile(what, generate, with_object_cache(jit_options), path)
         return load(str(path))
 

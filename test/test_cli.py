@@ -13,11 +13,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterType, ParameterValue
 from sensor_msgs.msg import JointState
 
 from nmpc_ros.cli import processes
 from nmpc_ros.cli.arguments import output_file, output_folder
 from nmpc_ros.cli.main import parser
+from nmpc_ros.cli.recorder import Recorder
 from rosproc import CARTPOLE_YAML, REPO, Process, alive, cli, node_argv, run, running
 
 LAUNCH_FILE = REPO / 'launch' / 'nmpc_ros.launch.py'
@@ -30,6 +32,9 @@ def sim_for_class(ros):
     with running(node_argv('sim_node', CARTPOLE_YAML)) as p:
         ros.messages(JointState, '/joint_states', 1, timeout=20.0)
         yield p
+
+
+POSITIVE = 'must be a finite number of seconds > 0, got '   # (plan --timeout's refusal)
 
 
 @pytest.mark.usefixtures('sim_for_class')
@@ -73,8 +78,9 @@ class TestWithSimNode:
                                                (['echo', '/x', '--timeout', 'nan'], 'argument --timeout: must be'),
                                                (['topics', '--wait', 'abc'], "argument --wait: not a number: 'abc'"),
                                                (['plan', '--service', '--wait', '-1'], 'argument --wait: must be'),
-                                               (['plan', '--service', '--timeout', '0'],
-                                                'argument --timeout: must be a finite number of seconds > 0, got 0')])
+                                               *[(['plan', '--service', '--timeout', v], f'--timeout: {POSITIVE}{v}')
+                                                 for v in ('0', '-1', 'inf')],
+                                               (['plan', '--timeout', 'abc'], "argument --timeout: not a number")])
     def test_a_number_out_of_range_is_refused(self, args, problem, capsys):
         with pytest.raises(SystemExit) as exit:   # (argparse's refusal, before anything runs)
             parser().parse_args(args)
@@ -298,3 +304,25 @@ def test_output_paths_are_checked_as_they_will_be_written(tmp_path):
             check('--x', path)
     with pytest.raises(ValueError, match='exists already; it needs a new folder'):
         output_folder('--bag', tmp_path, new=True)
+
+
+def test_the_recorder_keeps_the_setpoints_its_controller_took():
+    """Of /parameter_events, the recorder keeps changes of its own controller's setpoint (by full name), at the
+    latest state's sim time, while it records; not another robot's, another node's, a declaration or a weight."""
+    def event(node, name, new=False, **value):
+        changed = Parameter(name=name, value=ParameterValue(**value))
+        return ParameterEvent(node=node, **{'new_parameters' if new else 'changed_parameters': [changed]})
+    floats = dict(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.5, 3.1, 0.0, 0.0])
+    me = type('Me', (), {'recording': True, 'controller': '/robot1/nmpc_node', 'setpoints': [],
+                         'sim_time': lambda self: 2.5})()
+    for msg in (event('/robot1/nmpc_node', 'setpoint', **floats), event('/robot2/nmpc_node', 'setpoint', **floats),
+                event('/robot1/planner_node', 'setpoint', **floats), event('/robot1/nmpc_node', 'setpoint', True, **floats),
+                event('/robot1/nmpc_node', 'Q', **floats),
+                event('/robot1/nmpc_node', 'setpoint', type=ParameterType.PARAMETER_INTEGER_ARRAY,
+                      integer_array_value=[1, 3, 0, 0])):   # (ros2 param set with whole numbers)
+        Recorder.on_parameter_event(me, msg)
+    assert [t for t, _ in me.setpoints] == [2.5, 2.5]
+    assert me.setpoints[0][1].tolist() == [0.5, 3.1, 0.0, 0.0] and me.setpoints[1][1].tolist() == [1.0, 3.0, 0.0, 0.0]
+    me.recording = False
+    Recorder.on_parameter_event(me, event('/robot1/nmpc_node', 'setpoint', **floats))
+    assert len(me.setpoints) == 2

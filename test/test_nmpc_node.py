@@ -277,7 +277,7 @@ def test_the_summary_judges_a_run_against_the_setpoint_set_live(ros, tmp_path):
     summary judges the run against that setpoint, from when it was set, and says so (it judged the
     configured one: a whole-state error of 0.5)."""
     summary = tmp_path / 'summary.json'
-    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'setpoint', '--duration', 12, '--out', tmp_path,
+    launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'setpoint', '--duration', 20, '--out', tmp_path,
                          '--summary', summary))
     ros.messages(JointState, '/joint_states', 1, timeout=180.0, where=lambda m: upright_near(m, 0.0))
     assert set_parameter(ros, 'setpoint', [0.5, np.pi, 0.0, 0.0]).successful

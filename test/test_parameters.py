@@ -2,7 +2,7 @@
 ignored (nmpc_ros/nodes/parameters.py: shadowed)."""
 import math
 
-from nmpc_ros.nodes.parameters import rules, shadowed
+from nmpc_ros.nodes.parameters import rules, shadowed, unreached_sections
 
 
 def test_the_rules_for_every_node_are_read_from_each_ros_args_section():
@@ -52,4 +52,15 @@ def test_a_rule_by_the_name_a_remapping_replaced_is_named():
     assert reasons == ['-p sim_node:publish_rate:=50.0 does not reach sim2: the node is renamed (-r __node:=sim2), '
                        'and rcl applies a -p rule by the name in effect; give it for this node: '
                        '-p sim2:publish_rate:=50.0']
-    assert shadowed('sim_node', '/', argv[2:], {'publish_rate': 50.0, 'real_time_factor': 1.0}, 'sim_node') == []
+    not_renamed = ['--ros-args', *argv[3:]]   # (the same rules, no remapping: nothing to say)
+    assert shadowed('sim_node', '/', not_renamed, {'publish_rate': 50.0, 'real_time_factor': 1.0}, 'sim_node') == []
+
+
+def test_a_params_file_section_a_remapping_left_behind_is_named(tmp_path):
+    robot, other = tmp_path / 'robot.yaml', tmp_path / 'other.yaml'
+    robot.write_text('sim_node:\n  ros__parameters:\n    publish_rate: 50.0\nplanner_node:\n  ros__parameters: {}\n')
+    other.write_text('/**:\n  ros__parameters:\n    publish_rate: 50.0\n')
+    argv = ['sim_node', '--ros-args', '--params-file', str(robot), '--params-file', str(other), '-r', '__node:=sim2']
+    assert unreached_sections('sim2', '/', argv, 'sim_node') == [str(robot)]
+    assert unreached_sections('sim2', '/robot1', argv, 'sim_node') == [str(robot)]
+    assert unreached_sections('sim_node', '/', argv, 'sim_node') == []   # not renamed: it applies

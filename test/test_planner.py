@@ -137,7 +137,7 @@ def test_a_fatrop_solve_not_answered_within_solve_timeout_is_abandoned():
     plan = pl.plan(knots=20)
     assert not plan.success and 'fatrop: no answer within 0.0001 s: solve abandoned' in plan.message
     assert np.all(np.isfinite(plan.trajectory.x)) and np.all(np.isfinite(plan.trajectory.u))
-    assert 1e-4 <= plan.trajectory.solve_time < 5.0   # the wait it gave up after, not a figure of its own
+    assert 1e-4 < plan.trajectory.solve_time < 5.0   # the wait it gave up after (it was solve_timeout itself)
     pl.solver_for('hermite_simpson', 20, False).solver.deadline = 30.0  # the next solve: a new child
     assert pl.plan(knots=20).success
 

@@ -120,3 +120,23 @@ def test_settling_after_a_goal_change_counts_from_the_change():
     assert after['judged_from_s'] == 4.0 and after['settle_time_s'] == pytest.approx(2.0)
     assert after['held_s'] == pytest.approx(3.5) and after['final_error'] == [0.0]
     assert summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=0.5)['judged_from_s'] == 1.0
+
+
+def test_the_summary_says_from_when_it_judged_a_live_setpoint():
+    """nmpc-ros launch's summary line: the settle time counts from the last live setpoint, or from the first
+    command when the setpoint was set before it."""
+    from types import SimpleNamespace
+    from nmpc_ros.cli.launch import format_summary
+    t = np.arange(0.0, 10.0, 0.5)
+    x, u = np.where(t < 6.0, 0.0, 1.0)[:, None], np.where(t >= 1.0, 1.0, 0.0)[:, None]
+    sec, model = {'watch': ['x'], 'tolerance': [0.1], 'touchdown': ''}, SimpleNamespace(u_min=[-1.0], u_max=[1.0])
+    extra = dict(robot='toy', mode='setpoint', solve_time_ms={'median': None}, rate_hz=50.0, deadline_misses=0,
+                 plot='toy.png', success=True)
+    changes = [{'time_s': 3.0, 'setpoint': [2.0]}, {'time_s': 4.0, 'setpoint': [1.0]}]
+    late = dict(summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=4.0), **extra, setpoint_changes=changes)
+    assert '2.00 s after the setpoint set live at 4.00 s of sim time (the last of 2 changes)' in \
+        format_summary(late, sec, model)
+    early = dict(summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=0.5), **extra, setpoint_changes=changes[1:])
+    assert '5.00 s after the first command (the setpoint was set live before it)' in format_summary(early, sec, model)
+    plain = dict(summarize(t, x, t, u, np.array([1.0]), [0], [0.1]), **extra, setpoint_changes=[])
+    assert '5.00 s after the first command (held' in format_summary(plain, sec, model)

@@ -156,21 +156,27 @@ def test_a_damaged_cache_entry_is_rebuilt_not_loaded(tmp_path, monkeypatch, capf
     assert solvers.intact(entry) and again.success and again.cost == pytest.approx(first.cost, rel=1e-9)
 
 
-def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monkeypatch, capfd):
-    """Issue 14: a cache folder that cannot be created or written (here under a regular file, which also
-    stops root) is replaced by <tmp>/nmpc_ros-cache-<uid> (mode 0700), with a warning naming both, once: the
-    next solver of the process finds its library there."""
+@pytest.fixture
+def unwritable_cache(tmp_path, monkeypatch):
+    """NMPC_ROS_CACHE under a regular file (which also stops root) and TMPDIR a fresh folder: (the configured
+    cache folder, the private fallback that replaces it)."""
     blocker = tmp_path / 'a_file'
     blocker.write_text('')
     monkeypatch.setenv('NMPC_ROS_CACHE', str(blocker / 'cache'))
     monkeypatch.setenv('TMPDIR', str(tmp_path / 'tmp'))
     (tmp_path / 'tmp').mkdir()
     monkeypatch.setattr(tempfile, 'tempdir', None)  # re-read TMPDIR
+    return blocker / 'cache', tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
+
+
+def test_an_unwritable_cache_falls_back_to_a_private_temp_folder(tmp_path, monkeypatch, capfd, unwritable_cache):
+    """Issue 14: a cache folder that cannot be created or written is replaced by <tmp>/nmpc_ros-cache-<uid>
+    (mode 0700), with a warning naming both, once: the next solver of the process finds its library there."""
+    configured, fallback = unwritable_cache
     monkeypatch.chdir(tmp_path)
     assert block_move_jit()().success
     said = capfd.readouterr().err
-    fallback = tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}'
-    assert f'the JIT cache {blocker / "cache"} is not writable' in said and str(fallback) in said, said
+    assert f'the cache of compiled solvers {configured} is not writable' in said and str(fallback) in said, said
     assert len(list(fallback.glob('*.so'))) == 1 and fallback.stat().st_mode & 0o777 == 0o700
     assert block_move_jit()().success
     said = capfd.readouterr().err
@@ -210,20 +216,14 @@ def codegen_controller():
     return NMPC(problems.model_of(p), p, p['horizon_steps'], p['dt'])
 
 
-def test_the_c_step_library_is_cached_like_a_jit_solver(tmp_path, monkeypatch, capfd):
+def test_the_c_step_library_is_cached_like_a_jit_solver(capfd, unwritable_cache):
     """The generated C step's library (solver: codegen) lands in the private fallback of a cache folder that
     cannot be written, and one that does not match its checksum is rebuilt, not loaded (as solvers.cached)."""
-    blocker = tmp_path / 'a_file'
-    blocker.write_text('')
-    monkeypatch.setenv('NMPC_ROS_CACHE', str(blocker / 'cache'))
-    monkeypatch.setenv('TMPDIR', str(tmp_path / 'tmp'))
-    (tmp_path / 'tmp').mkdir()
-    monkeypatch.setattr(tempfile, 'tempdir', None)  # re-read TMPDIR
-    monkeypatch.setattr(solvers, '_FALLBACKS', {})
+    configured, fallback = unwritable_cache
     codegen_controller()
     said = capfd.readouterr().err
-    entry, = (e for e in (tmp_path / 'tmp' / f'nmpc_ros-cache-{os.getuid()}').glob('codegen_*') if e.is_dir())
-    assert 'is not writable' in said and 'compiled codegen_' in said, said
+    entry, = (e for e in fallback.glob('codegen_*') if e.is_dir())
+    assert f'{configured} is not writable' in said and 'compiled codegen_' in said, said
     library = entry / 'libnmpc.so'
     assert solvers.intact(library)
     data = library.read_bytes()
@@ -232,6 +232,6 @@ def test_the_c_step_library_is_cached_like_a_jit_solver(tmp_path, monkeypatch, c
     codegen_controller()
     said = capfd.readouterr().err
     assert f'cache entry {entry} does not match its checksum' in said and 'compiled codegen_' in said, said
-    assert solvers.intact(library)
+    assert solvers.intact(library) and not list(fallback.glob('*.stale-*'))   # (the damaged one moved out, deleted)
     codegen_controller()
     assert 'compiled' not in capfd.readouterr().err   # loaded

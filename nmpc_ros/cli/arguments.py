@@ -18,9 +18,12 @@ def seconds(text: str) -> float:
 
 
 def positive_seconds(text: str) -> float:
-    """A duration [s] that must pass: a finite number > 0."""
-    value = seconds(text)
-    if value == 0:
+    """A duration [s]: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f'must be a finite number of seconds > 0, got {text}')
     return value
 

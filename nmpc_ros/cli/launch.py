@@ -421,8 +421,10 @@ def format_summary(s, sec, model) -> str:
                    f'{o["max_constraint_error"]:.4f} m)')
     else:
         changes = s.get('setpoint_changes')
-        since = (f'the setpoint set live at {changes[-1]["time_s"]:.2f} s of sim time' +
-                 (f' (the last of {len(changes)})' if len(changes) > 1 else '')) if changes else 'the first command'
+        since = 'the first command' + (' (the setpoint was set live before it)' if changes else '')
+        if changes and s['judged_from_s'] > s['control_start_s']:
+            since = (f'the setpoint set live at {s["judged_from_s"]:.2f} s of sim time' +
+                     (f' (the last of {len(changes)} changes)' if len(changes) > 1 else ''))
         verdict = f'  settled ({watched}): ' + ('never' if s['settle_time_s'] is None else
                                               f'{s["settle_time_s"]:.2f} s after {since} (held {s["held_s"]:.2f} s)')
     lines = [

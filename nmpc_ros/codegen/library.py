@@ -22,7 +22,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..solvers import digest, intact, writable_cache_dir
+from ..solvers import digest, usable, writable_cache_dir
 from . import sources
 
 DEFAULT_CFLAGS = ('-O2',)
@@ -57,11 +57,7 @@ def cached(solver: ca.Function, tr, dt: float, max_iter: int, cflags) -> Path:
     entry = writable_cache_dir() / f'codegen_{solver.name()}_{key}'
     with open(entry.with_suffix('.lock'), 'w') as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
-        if entry.exists() and not intact(entry / 'libnmpc.so'):
-            print(f'[nmpc_ros] warning: cache entry {entry} does not match its checksum (truncated, corrupted or '
-                  'saved without one): rebuilding it', file=sys.stderr, flush=True)
-            shutil.rmtree(entry, ignore_errors=True)
-        if not entry.exists():
+        if not usable(entry / 'libnmpc.so', entry):
             started = time.monotonic()
             print(f'[nmpc_ros] generating and compiling the C step {entry.name} (a new problem: about a minute, '
                   f'once)', file=sys.stderr, flush=True)

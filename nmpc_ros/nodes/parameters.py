@@ -1,6 +1,9 @@
 """Declare a node's parameters from a ``config.Param`` schema and read them back validated."""
 import math
 import sys
+from pathlib import Path
+
+import yaml
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
@@ -43,6 +46,10 @@ def load(node, schema, default_name: str) -> dict:
     values = {n: (list(v) if hasattr(v, 'tolist') or isinstance(v, (list, tuple)) else v)
               for n, v in values.items() if v is not None}
     bad = shadowed(node.get_name(), node.get_namespace(), sys.argv, values, default_name)
+    for path in unreached_sections(node.get_name(), node.get_namespace(), sys.argv, default_name):
+        fqn = node.get_fully_qualified_name()
+        node.get_logger().warn(f'{path}: its {default_name} section does not reach this node, renamed {fqn} (rcl '
+                               f'applies a section by the name in effect): key it {fqn}: (or /**:)')
     try:
         checked = validate(schema, values, ignore=ROS_OWN)
     except ParameterError as e:   # (every problem at once)
@@ -85,18 +92,48 @@ def shadowed(name: str, namespace: str, argv, values: dict, default_name: str = 
     return reasons
 
 
-def rules(argv) -> list:
-    """(node ('' if none), name, value as written) of each ``-p``/``--param`` rule in the --ros-args sections
-    of ``argv``."""
+def unreached_sections(name: str, namespace: str, argv, default_name: str) -> list:
+    """The parameters files of ``argv`` with a section for the node's name in the code, ``default_name``, when
+    a remapping renamed it (rcl applies a section by the name in effect: those values do not reach it)."""
+    if not default_name or default_name == name:
+        return []
+    keys = {default_name, f'/{default_name}', f'{namespace.rstrip("/")}/{default_name}'}
+    found = []
+    for path in params_files(argv):
+        try:
+            data = yaml.safe_load(Path(path).read_text())
+        except (OSError, yaml.YAMLError):   # (rcl refuses such a file itself)
+            continue
+        if isinstance(data, dict) and keys & set(data):
+            found.append(path)
+    return found
+
+
+def ros_options(argv, names) -> list:
+    """The value of each option in ``names`` (e.g. '-p', '--param') in the --ros-args sections of ``argv``."""
     found, ros, args = [], False, iter(argv)
     for arg in args:
         if arg in ('--ros-args', '--'):
             ros = arg == '--ros-args'
-        elif ros and arg in ('-p', '--param'):
-            target, assign, raw = next(args, '').partition(':=')
-            node, _, name = target.rpartition(':')
-            if assign:
-                found.append((node, name, raw))
+        elif ros and arg in names:
+            found.append(next(args, ''))
+    return found
+
+
+def params_files(argv) -> list:
+    """The ``--params-file`` paths in the --ros-args sections of ``argv``."""
+    return ros_options(argv, ('--params-file',))
+
+
+def rules(argv) -> list:
+    """(node ('' if none), name, value as written) of each ``-p``/``--param`` rule in the --ros-args sections
+    of ``argv``."""
+    found = []
+    for rule in ros_options(argv, ('-p', '--param')):
+        target, assign, raw = rule.partition(':=')
+        node, _, name = target.rpartition(':')
+        if assign:
+            found.append((node, name, raw))
     return found
 
 
