@@ -1,10 +1,11 @@
 """What a benchmark's absolute times depend on besides the code: the machine's load and its speed when it ran.
 
-On this kind of VM the same work takes up to three times longer in a slow stretch than in a fast one,
-with the load average near zero in both (the host's other guests, CPU frequency). The speed probe
-times a fixed single-threaded workload, so two runs' absolute figures can be compared: a run whose probe
-took twice as long ran on a machine twice as slow. Ratios against a peer measured in the same run do not
-need it.
+On this kind of VM the same work can take about twice as long in a slow stretch as in a fast one, with the
+load average near zero in both (the host's other guests). The speed probe times a fixed single-threaded
+interpreter workload, so that two runs' absolute figures can be told apart: a run whose probe took much
+longer ran in a slower stretch. The probe is Python work; how well it tracks a benchmark's C code (CasADi,
+the solvers) is measured, not assumed (README "Benchmarks"). Ratios against a peer measured in the same
+run do not need it. ``python bench/machine.py`` prints the state now.
 """
 import os
 import statistics
@@ -29,9 +30,9 @@ def _workload() -> int:
     return sum(out)
 
 
-def speed() -> float:
-    """The probe's median time [ms] over PROBE_REPEATS runs (lower: a faster machine); about 0.1-0.2 s.
-    Comparable between runs on the same Python (the workload is interpreter work)."""
+def probe_ms() -> float:
+    """The probe's median time [ms] over PROBE_REPEATS runs (lower: a faster machine); about 0.1-0.2 s in all.
+    Comparable between runs on the same Python."""
     times = []
     for _ in range(PROBE_REPEATS):
         start = time.perf_counter()
@@ -42,4 +43,8 @@ def speed() -> float:
 
 def state() -> str:
     """'load average …; speed probe … ms': what to print beside a benchmark's figures, at its start and end."""
-    return f'load average {load()}; speed probe {speed():.1f} ms (bench/machine.py: lower is faster)'
+    return f'load average {load()}; speed probe {probe_ms():.1f} ms (bench/machine.py: lower is faster)'
+
+
+if __name__ == '__main__':
+    print(state())

@@ -62,7 +62,12 @@ class Buffered:
             except ValueError:
                 raise ValueError(f'{self.function.name()}: input {self.function.name_in(k)} needs {i.size} values, '
                                  f'got {np.size(a)}') from None
-        evaluate()
+        try:
+            evaluate()
+        except SystemError as e:  # a Ctrl-C in a Python callback of the evaluation (an ipopt iteration's listener)
+            if isinstance(e.__cause__, KeyboardInterrupt):   # comes back from CasADi as the cause of a SystemError
+                raise KeyboardInterrupt from None
+            raise
         if buffer.ret():
             raise RuntimeError(f'{self.function.name()}: evaluation failed')
         if self.shapes is None:

@@ -117,6 +117,16 @@ def launched_nodes(p, quiet=2.0, timeout=30.0) -> dict:
     return {pid: Path(a[1].decode()).name for pid, a in argv.items() if len(a) > 1}
 
 
+@pytest.mark.parametrize('sig, code', [(signal.SIGINT, 0), (signal.SIGTERM, 128 + signal.SIGTERM)])
+def test_a_plan_stops_cleanly_on_a_signal_during_its_solve(sig, code):
+    """Ctrl-C (or SIGTERM) while ipopt iterates in-process: the KeyboardInterrupt raised in its iteration
+    callback comes back from CasADi inside a SystemError; the command still ends with 0 (143), no traceback."""
+    plan = Process(cli('plan', '--method', 'radau', '--knots', 400, '--horizon', 5, '--progress', 0))
+    plan.wait_for_output(r'iteration \d+:', timeout=60.0)
+    plan.proc.send_signal(sig)
+    assert plan.wait(20.0) == code and 'Traceback' not in plan.output, plan.output
+
+
 def test_sigint_stops_launch_and_all_its_nodes(ros, spawn, tmp_path):
     p = spawn(cli('launch', '--robot', 'cartpole'), cwd=tmp_path)
     p.wait_for_output(r'\[sim_node\] ', timeout=20.0)

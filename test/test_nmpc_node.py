@@ -157,6 +157,10 @@ def test_a_malformed_plan_is_rejected_and_the_node_keeps_running(ros, controller
     diags = [s for _, d in got for s in d.status]
     assert errors(diags, 'rejected plan: trajectory points need 2 positions'), [s.message for s in diags]
     assert proc.proc.poll() is None
+    # a setpoint message outside setpoint mode is refused with the reason too (no one listened before)
+    ros.publisher(JointState, '/nmpc_node/setpoint').publish(joint_state(['slider', 'hinge'], [0.5, np.pi], [0.0, 0.0]))
+    proc.wait_for_output(r'rejected setpoint: .*the setpoint is used in setpoint mode only \(this controller runs '
+                         r'track\)', timeout=10.0)
 
 
 @pytest.mark.parametrize('sim_time', [False, True])

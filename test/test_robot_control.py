@@ -140,3 +140,13 @@ def test_the_summary_says_from_when_it_judged_a_live_setpoint():
     assert '5.00 s after the first command (the setpoint was set live before it)' in format_summary(early, sec, model)
     plain = dict(summarize(t, x, t, u, np.array([1.0]), [0], [0.1]), **extra, setpoint_changes=[])
     assert '5.00 s after the first command (held' in format_summary(plain, sec, model)
+    late['settle_time_s'] = None
+    assert 'settled (|x - goal| < 0.1): never after the setpoint set live at 4.00 s' in format_summary(late, sec, model)
+
+
+def test_a_setpoint_set_to_the_value_in_effect_is_no_change():
+    from nmpc_ros.cli.launch import changed
+    a, b = np.array([0.0, 1.0]), np.array([0.5, 1.0])
+    sets = [(1.0, a.copy()), (2.0, b), (3.0, b.copy()), (4.0, a.copy())]
+    assert [t for t, _ in changed(sets, a)] == [2.0, 4.0]
+    assert changed([(1.0, a.copy())], a) == []

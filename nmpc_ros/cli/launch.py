@@ -356,7 +356,7 @@ def report(args, recorder, what, ns=''):
         print('[launch] no closed-loop data recorded')
         return
     model, goal, nmpc = what['model'], what['goal'], what['nmpc']
-    changes = recorder.setpoints if nmpc['mode'] == 'setpoint' else []   # (the setpoint is live in that mode only)
+    changes = changed(recorder.setpoints, goal) if nmpc['mode'] == 'setpoint' else []   # (live in that mode only)
     if changes:   # judged against the setpoint in effect at the end, from when it was set
         goal = changes[-1][1]
     s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'],
@@ -397,6 +397,16 @@ def report(args, recorder, what, ns=''):
         print(f'  video: {args.video}')
 
 
+def changed(setpoints, goal) -> list:
+    """Of the setpoints set live ((sim time [s], state (nx,)) in order), those that changed the one in effect
+    (starting from ``goal``): setting the current value again changes nothing."""
+    out = []
+    for t, x in setpoints:
+        if not np.array_equal(x, out[-1][1] if out else goal):
+            out.append((t, x))
+    return out
+
+
 def followed_plan(recorder):
     """The time [s] from which the controller followed the recorded plan (it reports it), or None."""
     starts = [float(r[2]['plan_start']) for r in recorder.reports if 'plan_start' in r[2]]
@@ -425,7 +435,7 @@ def format_summary(s, sec, model) -> str:
         if changes and s['judged_from_s'] > s['control_start_s']:
             since = (f'the setpoint set live at {s["judged_from_s"]:.2f} s of sim time' +
                      (f' (the last of {len(changes)} changes)' if len(changes) > 1 else ''))
-        verdict = f'  settled ({watched}): ' + ('never' if s['settle_time_s'] is None else
+        verdict = f'  settled ({watched}): ' + (f'never after {since}' if s['settle_time_s'] is None else
                                               f'{s["settle_time_s"]:.2f} s after {since} (held {s["held_s"]:.2f} s)')
     lines = [
         f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time: '

@@ -177,8 +177,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.plan_client = self.create_client(PlanTrajectory, p['plan_service'])
             self.plan_service = self.plan_client.service_name
             self.create_service(Trigger, '~/replan', self.on_replan)
-        if self.loop.mode == 'setpoint':
-            self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
+        # (in every mode: outside setpoint mode a setpoint message is refused with the reason, not unheard)
+        self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
         live = {'setpoint': self.loop.set_setpoint,
                 **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
                 **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
