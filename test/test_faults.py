@@ -143,7 +143,8 @@ def test_a_flood_of_plan_requests_is_bounded_and_the_planner_stays_responsive(ro
 def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
     """plan --service whose goal waits behind a slow solve says so after 5 s instead of printing nothing.
     Ctrl-C to the planner then stops the running solve and refuses the waiting goal: it exits within
-    seconds (it had waited for the slowed solve, ~20 s)."""
+    seconds (it had waited for the slowed solve, ~20 s), and both goals get their results before it goes
+    (they got none: each client said the planner went away before answering)."""
     planner = spawn(node_argv('planner_node', CARTPOLE_YAML), env=dict(os.environ, NMPC_ROS_TEST_SLOW_ITERATION_S='1.0'))
     planner.wait_for_output('ready: ', timeout=30.0)
     first = spawn(cli('plan', '--service', '--robot', 'cartpole', '--progress', 0))
@@ -155,6 +156,9 @@ def test_a_goal_waiting_behind_another_is_said_to_wait(spawn):
     assert planner.interrupt(timeout=10.0) == 0, planner.output
     assert 'planner stopping: the node is shutting down' in planner.output, planner.output
     assert time.monotonic() - started < 5.0   # (an iteration of the slowed solve takes 1 s)
+    assert first.wait(10.0) == 1 and 'ipopt did not converge (User_Requested_Stop)' in first.output, first.output
+    assert second.wait(10.0) == 1 and 'planner stopping: the node is shutting down' in second.output, second.output
+    assert 'went away before answering' not in first.output + second.output
 
 
 def test_simulator_killed_and_restarted(ros, spawn):

@@ -215,6 +215,10 @@ class PlannerNode(ConfiguredNode):
         self.stopping.set()
         self.planner.stop()
 
+    def answering(self) -> bool:
+        """A request is being planned or waits (the runner lets their answers out at a stop)."""
+        return bool(self.turns)
+
     def close(self):
         """The reports still due, then the action server: destroyed with the node, its pending futures
         complain at exit."""

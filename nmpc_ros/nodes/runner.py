@@ -3,7 +3,8 @@
 rclpy's own signal handler would shut the context down while callbacks and node threads still run (their
 publishes then fail), and raising KeyboardInterrupt from a handler can land inside rclpy or a solver.
 Instead SIGINT and SIGTERM only set a flag; the spin loop, which wakes at least every SIGNAL_POLL_S,
-sees it and stops the node in order: its long callbacks (``interrupt``), its threads (``close``), the
+sees it and stops the node in order: its long callbacks (``interrupt``, then their answers go out while it
+is ``answering``, ANSWERS_S at most), its threads (``close``), the
 executor, the node, the context (these three within MIDDLEWARE_STOP_S, else exit code 1). The process then
 ends without the interpreter's finalization (``exit_now``).
 
@@ -22,6 +23,7 @@ import re
 import signal
 import sys
 import threading
+import time
 import traceback
 
 import rclpy
@@ -33,6 +35,8 @@ from .. import dds
 SIGNAL_POLL_S = 0.1
 STOP_GRACE_S = 0.8   # [s] after SIGINT/SIGTERM, an orderly stop not done by then is cut short (exit code 1)
 MIDDLEWARE_STOP_S = 2.0  # [s] the executor's, node's and context's teardown; past it, exit code 1
+ANSWERS_S = 2.0   # [s] at a stop, the longest the executor still runs for the answers of interrupted callbacks
+ANSWER_FLUSH_S = 0.2   # [s] ... after the last of them has returned (an action's result is sent by a task)
 
 
 def run(make_node, args=None, threads: int = 1) -> int:
@@ -90,6 +94,7 @@ def run(make_node, args=None, threads: int = 1) -> int:
                 node.interrupt()
             except Exception:   # the stop goes on without it
                 node.get_logger().error(f'interrupting its callbacks failed:\n{traceback.format_exc()}')
+            _answer(executor, node)
         _drain(executor)
         try:
             if hasattr(node, 'close'):  # nodes with threads of their own stop them first
@@ -106,6 +111,21 @@ def rcl_reason(error: RuntimeError) -> str:
     if 'parameter override rule' in reason:
         reason += ' (a parameter is -p name:=value, or -p node_name:name:=value for one node; the value is YAML)'
     return reason
+
+
+def _answer(executor, node):
+    """Spin ``executor`` while ``node.answering()`` (its interrupted callbacks have not returned yet) and
+    ANSWER_FLUSH_S after, ANSWERS_S at most: an action's result goes to its client in an executor task once its
+    callback has returned, so without it a goal stopped by the node's stop never got its result. Requests
+    that come meanwhile are answered too (a stopping node refuses them)."""
+    answering = getattr(node, 'answering', None)
+    if answering is None or not answering():
+        return
+    end, flushed = time.monotonic() + ANSWERS_S, None
+    while time.monotonic() < (flushed or end):
+        if flushed is None and not answering():
+            flushed = min(end, time.monotonic() + ANSWER_FLUSH_S)
+        executor.spin_once(timeout_sec=0.02)
 
 
 def _drain(executor):
