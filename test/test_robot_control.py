@@ -150,3 +150,22 @@ def test_a_setpoint_set_to_the_value_in_effect_is_no_change():
     sets = [(1.0, a.copy()), (2.0, b), (3.0, b.copy()), (4.0, a.copy())]
     assert [t for t, _ in changed(sets, a)] == [2.0, 4.0]
     assert changed([(1.0, a.copy())], a) == []
+
+
+def test_a_failed_run_says_which_criterion_it_missed():
+    from types import SimpleNamespace
+    from nmpc_ros.cli.launch import judge
+    t = np.arange(0.0, 10.0, 0.5)
+    x, u = np.where(t < 8.0, 0.0, 1.0)[:, None], np.where(t >= 1.0, 0.5, 0.0)[:, None]
+    what = {'section': {'settle_within': 5.0, 'hold': 3.0, 'fuel': [], 'tolerance': [0.1]}, 'touchdown': None,
+            'model': SimpleNamespace(u_min=[-1.0], u_max=[1.0], state_names=['x']), 'nmpc': {'mode': 'setpoint'},
+            'minimum': [], 'track': [], 'watch': [0], 'angles': []}
+    s = summarize(t, x, t, u, np.array([1.0]), [0], [0.1])
+    judge(s, what, t, x, t, u, None, None)
+    assert not s['success'] and s['failed'] == ['settled after 7.00 s, beyond settle_within 5 s',
+                                                'held 1.50 s, under hold 3 s'], s['failed']
+    s = summarize(t, x, t, 2 * u, np.array([0.0]), [0], [2.0])   # within 2 of 0 throughout; |u| = 1 at the limit
+    judge(s, what, t, x, t, 2 * u, None, None)
+    assert s['success'] and s['failed'] == []
+    judge(s, what, t, x, t, 3 * u, None, None)
+    assert s['failed'] == ['a command outside the actuator limits']

@@ -317,22 +317,29 @@ def summary_setup(robot: str, params_files, settings: dict) -> dict:
 
 def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
     """Adds the robot's own figures to summary ``s`` (touchdown, minima, error to the plan, fuel) and its
-    verdict ``success`` by the config's criterion, within the actuator limits and without NaN."""
+    verdict ``success`` by the config's criterion, within the actuator limits and without NaN; ``failed``:
+    why not, one reason per criterion missed ([] on success)."""
     sec, model, goal = what['section'], what['model'], np.asarray(s['goal'])
-    end = t[-1]
+    end, failed = t[-1], []
     if what['touchdown'] is not None:
         s['touchdown'] = touchdown(t, x, goal, what['touchdown'], sec['touchdown_height'], what['watch'],
                                    sec['tolerance'], s['control_start_s'], what['angles'])
-        ok = bool(s['touchdown'] and s['touchdown']['landed'])
         if s['touchdown']:
             end = s['control_start_s'] + s['touchdown']['time_s']
+            failed += [] if s['touchdown']['landed'] else ['came down with a watched state outside its tolerance']
+        else:
+            failed.append(f'{sec["touchdown"]} never came within touchdown_height of the goal')
     elif what['nmpc']['mode'] == 'vhc':   # a periodic motion: judged on its orbit, not by settling
         s['orbit'] = VHCMode(model, what['nmpc']).on_orbit(t, x)
-        ok = s['orbit']['on_orbit']
+        failed += [] if s['orbit']['on_orbit'] else ['not on the orbit']
     else:
         settled, held = s['settle_time_s'], s['held_s']
-        ok = settled is not None and (not sec['settle_within'] or settled <= sec['settle_within']) \
-            and held >= sec['hold']
+        if settled is None:
+            failed.append('never settled')
+        elif sec['settle_within'] and settled > sec['settle_within']:
+            failed.append(f'settled after {settled:.2f} s, beyond settle_within {sec["settle_within"]:g} s')
+        if settled is not None and held < sec['hold']:
+            failed.append(f'held {held:.2f} s, under hold {sec["hold"]:g} s')
     if what['minimum']:
         s['minimum'] = {model.state_names[i]: float(x[:, i].min()) for i in what['minimum']}
     if what['track'] and plan is not None and plan_start is not None:
@@ -344,9 +351,11 @@ def judge(s: dict, what: dict, t, x, tu, u, plan, plan_start):
             down = np.flatnonzero(xp[:, what['touchdown']] <= goal[what['touchdown']] + sec['touchdown_height']) \
                 if what['touchdown'] is not None else []
             s['fuel']['plan'] = control_integral(tp, plan[2], sec['fuel'], tp[0], tp[down[0]] if len(down) else tp[-1])
-    lo, hi = model.u_min - 1e-9, model.u_max + 1e-9
+    lo, hi = np.asarray(model.u_min) - 1e-9, np.asarray(model.u_max) + 1e-9
     s['within_limits'] = bool(len(u) and np.all((u >= lo) & (u <= hi)))
-    s['success'] = bool(ok and s['within_limits'] and not s['any_nan_command'])
+    failed += [] if s['within_limits'] else ['a command outside the actuator limits' if len(u) else 'no command']
+    failed += ['a NaN command'] if s['any_nan_command'] else []
+    s['failed'], s['success'] = failed, not failed
 
 
 def report(args, recorder, what, ns=''):
@@ -439,7 +448,7 @@ def format_summary(s, sec, model) -> str:
                                               f'{s["settle_time_s"]:.2f} s after {since} (held {s["held_s"]:.2f} s)')
     lines = [
         f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time: '
-        f'{"success" if s["success"] else "FAILED"}', verdict,
+        f'{"success" if s["success"] else "FAILED (" + "; ".join(s.get("failed", [])) + ")"}', verdict,
         f'  final error: {dict(zip(sec["watch"], np.round(s["final_error"], 4).tolist()))}; whole state |x - goal| '
         f'{s["final_state_error_norm"]:.4g} (per state {np.round(s["final_state_error"], 4).tolist()})',
         f'  final state {np.round(s["final_state"], 4).tolist()}, goal {np.round(s["goal"], 4).tolist()}',
