@@ -6,26 +6,26 @@ import os
 from pathlib import Path
 
 
-def seconds(text: str) -> float:
-    """A duration [s]: a finite number >= 0."""
+def _duration(text: str, positive: bool) -> float:
+    """``text`` as a duration [s]: a finite number, > 0 if ``positive``, else >= 0 (ArgumentTypeError)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f'must be a finite number of seconds >= 0, got {text}')
+    if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+        bound = '>' if positive else '>='
+        raise argparse.ArgumentTypeError(f'must be a finite number of seconds {bound} 0, got {text}')
     return value
+
+
+def seconds(text: str) -> float:
+    """A duration [s]: a finite number >= 0."""
+    return _duration(text, positive=False)
 
 
 def positive_seconds(text: str) -> float:
     """A duration [s]: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f'must be a finite number of seconds > 0, got {text}')
-    return value
+    return _duration(text, positive=True)
 
 
 def count(text: str) -> int:

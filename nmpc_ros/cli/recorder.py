@@ -26,10 +26,9 @@ class Recorder:
     base, see robot_io), the controller's per-step solve times from /diagnostics, the planner's last
     plan (t, x, u) (``plan``) and each setpoint the controller took while running (``setpoints``: (sim time
     [s], state (nx,)), from /parameter_events: a ``ros2 param set`` or a ~/setpoint message, the current value
-    set again too), all of the
-    robot in ``namespace`` ('' or e.g. '/robot1'). Commands carry no stamp: their arrival times are mapped
-    to sim time through the states' stamps against their own arrival times (a straight-line fit; the sim
-    is paced)."""
+    set again too), all of the robot in ``namespace`` ('' or e.g. '/robot1'). Commands carry no stamp: their
+    arrival times are mapped to sim time through the states' stamps against their own arrival times (a
+    straight-line fit; the sim is paced)."""
 
     def __init__(self, model, namespace: str = ''):
         self.model = model
