@@ -193,12 +193,13 @@ def stop_pid(pid: int, started, timeout=10.0):
 
 
 class RosClient:
-    """A ROS node in the test process, spun only inside the helpers below."""
+    """A ROS node (``name``; test_PID by default) in a context of its own in the test process, spun only inside
+    the helpers below."""
 
-    def __init__(self):
+    def __init__(self, name=None):
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = Node(f'test_{os.getpid()}', context=self.context)
+        self.node = Node(name or f'test_{os.getpid()}', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._publishers = {}

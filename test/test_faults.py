@@ -20,6 +20,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 import conftest
+import rosproc
 from rosproc import CARTPOLE_YAML, cli, node_argv, run
 
 COMMANDS, STATES = '/effort_controller/commands', '/joint_states'
@@ -240,18 +241,33 @@ _slow = _Slow()
 """
 
 
+LEASE_S = 4.0   # [s] the DDS lease of config/dds/loopback.xml: a participant never heard leaving goes after it
+
+
 @pytest.mark.parametrize('node, ready', [('sim_node', 'real_time_factor'), ('planner_node', 'ready: '),
                                          ('nmpc_node', 'active: commanding')])
-def test_a_stopped_node_leaves_at_once_whatever_its_finalization_does(ros, spawn, tmp_path, node, ready):
+def test_a_stopped_node_leaves_at_once_whatever_its_finalization_does(spawn, tmp_path, node, ready):
     """Ctrl-C: exit code 0 though an object's finalizer sleeps 60 s at interpreter exit (a sitecustomize on
     PYTHONPATH; in one CI run nmpc_node hung there, in the DDS participant's deletion, until the launcher's
     SIGTERM), and the node has left the ROS graph by then, not only when its DDS lease (4 s) ran out
-    (nmpc_node's lifecycle state machine held its participant until the finalization)."""
-    p = spawn(node_argv(node, CARTPOLE_YAML), env=with_sitecustomize(tmp_path, SLOW_FINALIZER))
-    p.wait_for_output(ready, timeout=60.0)
-    assert ros.spin_until(lambda: node in ros.node.get_node_names(), 30.0)   # (discovered)
-    assert p.interrupt(timeout=10.0) == 0, p.output
-    assert ros.spin_until(lambda: node not in ros.node.get_node_names(), 2.5), ros.node.get_node_names()
+    (nmpc_node's lifecycle state machine held its participant until the finalization). The graph is seen
+    by an observer of this test's own, so no entry another test's node left in the session client's graph
+    can stand for this node (one CI run failed with such an entry, or with this node's goodbye unheard)."""
+    observer = rosproc.RosClient(f'observer_{os.getpid()}')
+    try:
+        names = observer.node.get_node_names
+        assert observer.spin_until(lambda: node not in names(), LEASE_S + 2.0), f'another {node} runs: {names()}'
+        p = spawn(node_argv(node, CARTPOLE_YAML), env=with_sitecustomize(tmp_path, SLOW_FINALIZER))
+        p.wait_for_output(ready, timeout=60.0)
+        assert observer.spin_until(lambda: node in names(), 30.0)   # (discovered)
+        assert p.interrupt(timeout=10.0) == 0, p.output
+        if not observer.spin_until(lambda: node not in names(), 2.5):
+            late = observer.spin_until(lambda: node not in names(), LEASE_S + 2.0)
+            pytest.fail(f'{node} was still in the graph 2.5 s after its exit; '
+                        + ('it went within its lease: its goodbye was not heard' if late else
+                           f'it was still there after its lease ({LEASE_S:g} s)') + f'\n{p.output}')
+    finally:
+        observer.close()
 
 
 STUCK_DESTROY = """import ctypes
