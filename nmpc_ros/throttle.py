@@ -1,6 +1,8 @@
 """Rate limits for repeated warnings, one per kind: a burst of one kind never hides another kind."""
 import time
 
+MAX_KINDS = 64   # kinds remembered at most, beyond the recent ones (a kind can hold a value: a refusal's reason)
+
 
 class Throttle:
     """``ready(kind)`` is True at most once per ``period`` s (steady clock) for each kind."""
@@ -12,5 +14,7 @@ class Throttle:
         now = self.clock()
         if now - self.last.get(kind, -float('inf')) < self.period:
             return False
+        if len(self.last) >= MAX_KINDS:
+            self.last = {k: t for k, t in self.last.items() if now - t < self.period}
         self.last[kind] = now
         return True

@@ -362,7 +362,8 @@ def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
 @pytest.mark.parametrize('solver', ['rti_split', 'fatrop'])
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller, solver):
     """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused.
-    fatrop's iteration limit is live with fatrop; with rti_split (one iteration a step) it is refused."""
+    fatrop's iteration limit is live with fatrop; with rti_split (one iteration a step) it is refused. A
+    setpoint message without velocities is one at rest; refusals within a second of each other are all said."""
     proc = controller(solver=solver)
     upright = [joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0]) for _ in range(2000)]
     assert abs(horizon_end(ros, upright)) < 0.05
@@ -390,6 +391,16 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     ros.publisher(JointState, '/nmpc_node/setpoint').publish(extra)   # taken, the extra joint named
     assert horizon_end(ros, upright) == pytest.approx(0.3, abs=0.1)
     proc.wait_for_output(r'setpoint: joint slidr ignored: cartpole has slider, hinge')
+    setpoints = ros.publisher(JointState, '/nmpc_node/setpoint')
+    setpoints.publish(JointState(name=['slider', 'hinge'], position=[0.2, np.pi]))   # no velocities: at rest
+    assert horizon_end(ros, upright) == pytest.approx(0.2, abs=0.1)
+    proc.wait_for_output(r'new setpoint \[0\.2, 3\.1416, 0\.0, 0\.0\]')
+    setpoints.publish(JointState(name=['slider'], position=[0.0]))
+    for x in (5.0, -3.0):   # (within a second of each other)
+        setpoints.publish(JointState(name=['slider', 'hinge'], position=[x, np.pi]))
+    proc.wait_for_output(r'rejected setpoint: joint hinge missing')
+    for x in (5, -3):
+        proc.wait_for_output(rf'rejected setpoint: outside the state bounds .*: slider {x} not in \[-2, 2\]')
 
 
 @pytest.mark.slow   # `make test-slow` (CI runs it)

@@ -49,6 +49,7 @@ from visualization_msgs.msg import MarkerArray
 
 from .. import config, problems
 from ..priority import set_priority, set_realtime
+from ..throttle import Throttle
 from ..control import pacing, settings
 from ..control.supervisor import ControlLoop
 from ..control.reference import wrap_near
@@ -179,6 +180,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.create_service(Trigger, '~/replan', self.on_replan)
         # (in every mode: outside setpoint mode a setpoint message is refused with the reason, not unheard)
         self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
+        self.setpoint_refusals = Throttle(1.0)   # a flood of one refusal is said once a second, each other at once
         live = {'setpoint': self.loop.set_setpoint,
                 **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
                 **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
@@ -311,19 +313,25 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
         self.loop.set_iteration_limit(key, value, done)
 
     def on_setpoint(self, msg: JointState):
-        """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it)."""
+        """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it). No velocities
+        (an empty list) is a setpoint at rest: velocities 0."""
         try:
-            x = self.model.state_from_joints(msg.name, msg.position, msg.velocity)
+            velocity = msg.velocity if len(msg.velocity) else [0.0] * len(msg.name)
+            x = self.model.state_from_joints(msg.name, msg.position, velocity)
         except ValueError as e:
-            return self.get_logger().warn(f'rejected setpoint: {e}', throttle_duration_sec=1.0)
+            return self._refuse_setpoint(str(e))
         unknown = sorted(set(msg.name) - set(self.model.joint_names))   # (e.g. copied from a fuller state; a typo)
         if unknown:
             self.get_logger().warn(f'setpoint: joint {", ".join(unknown)} ignored: {self.p["robot"]} has '
                                    f'{", ".join(self.model.joint_names)}', throttle_duration_sec=1.0)
         result = self.set_parameters([Parameter('setpoint', Parameter.Type.DOUBLE_ARRAY, x.tolist())])[0]
         if not result.successful:
-            return self.get_logger().warn(f'rejected setpoint: {result.reason}', throttle_duration_sec=1.0)
+            return self._refuse_setpoint(result.reason.removeprefix('setpoint: '))
         self.get_logger().info(f'new setpoint {np.round(x, 4).tolist()}')
+
+    def _refuse_setpoint(self, why: str):
+        if self.setpoint_refusals.ready(why):
+            self.get_logger().warn(f'rejected setpoint: {why}')
 
     def on_replan(self, request, response):
         if self.state is None:
