@@ -279,7 +279,7 @@ def test_a_planner_query_never_moves_the_robot(ros, tmp_path):
 def test_the_summary_judges_a_run_against_the_setpoint_set_live(ros, tmp_path):
     """Setpoint mode: once the pole is up, the setpoint moves the cart 0.5 m (ros2 param set). The launch's
     summary judges the run against that setpoint, from when it was set, and says so (it judged the
-    configured one: a whole-state error of 0.5)."""
+    configured one: a whole-state error of 0.5), on the cart's position as well as the pole's angle."""
     summary = tmp_path / 'summary.json'
     launch = Process(cli('launch', '--robot', 'cartpole', '--mode', 'setpoint', '--duration', 20, '--out', tmp_path,
                          '--summary', summary))
@@ -293,6 +293,8 @@ def test_the_summary_judges_a_run_against_the_setpoint_set_live(ros, tmp_path):
     assert s['judged_from_s'] == changed and changed > s['control_start_s'], s
     assert s['success'] and s['final_state_error_norm'] < 0.05, s
     assert 'after the setpoint set live at' in launch.output, launch.output
+    assert s['watched'] == {'hinge': 0.05, 'slider': pytest.approx(0.025)}, s   # the cart it moved, too
+    assert "slider: 5% of the live setpoint's step" in launch.output, launch.output
 
 
 def set_parameter(ros, name, value):

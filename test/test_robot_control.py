@@ -144,6 +144,26 @@ def test_the_summary_says_from_when_it_judged_a_live_setpoint():
     assert 'settled (|x - goal| < 0.1): never after the setpoint set live at 4.00 s' in format_summary(late, sec, model)
 
 
+def test_a_live_setpoint_is_judged_on_the_states_it_moved_too():
+    """Moving the cart 0.5 m live: the cart's position is watched too, within 5 % of the step (0.025 m),
+    beside the configured pole angle; the settle time then waits for the cart (hand values)."""
+    from nmpc_ros.cli.launch import settle_criteria
+    goal = np.array([0.0, np.pi, 0.0, 0.0])
+    what = {'watch': [1], 'section': {'tolerance': [0.05]}, 'goal': goal, 'touchdown': None}
+    moved = [(3.0, np.array([0.5, np.pi, 0.0, 0.0]))]
+    assert settle_criteria(what, []) == ([1], [0.05])
+    watch, tol = settle_criteria(what, moved)
+    assert watch == [1, 0] and tol == pytest.approx([0.05, 0.025])
+    again = moved + [(5.0, np.array([0.3, np.pi, 0.0, 0.0]))]   # the last step counts: 0.2 m
+    assert settle_criteria(what, again)[1] == pytest.approx([0.05, 0.01])
+    assert settle_criteria(dict(what, touchdown=1), moved) == ([1], [0.05])   # (judged by its touchdown)
+    t = np.arange(0.0, 10.0, 0.5)
+    x = np.stack([np.where(t < 6.0, 0.0, 0.5), np.full_like(t, np.pi), 0 * t, 0 * t], axis=1)   # there at 6 s
+    u = np.where(t >= 1.0, 1.0, 0.0)[:, None]
+    assert summarize(t, x, t, u, moved[0][1], [1], [0.05], since=3.0)['settle_time_s'] == 0.0   # the pole alone
+    assert summarize(t, x, t, u, moved[0][1], watch, tol, since=3.0)['settle_time_s'] == pytest.approx(3.0)
+
+
 def test_a_setpoint_set_to_the_value_in_effect_is_no_change():
     from nmpc_ros.cli.launch import changed
     a, b = np.array([0.0, 1.0]), np.array([0.5, 1.0])

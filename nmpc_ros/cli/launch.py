@@ -31,6 +31,7 @@ STARTUP_S = 30.0
 PREPARE_S = 600.0   # longest wait for the controller's first command (a first JIT compile takes ~30 s)
 WAITING_NOTE_S = 30.0   # while that wait lasts, the controller's status is printed this often [s]
 LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: what "settled" (or "landed") means for the robot
+STEP_BAND = 0.05   # a state moved by a live setpoint, not watched, is settled within this fraction of its step
 SUMMARY_SCHEMA = [
     config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
     config.Param('watch', 'strs', None, 'states whose settling the summary times (names)'),
@@ -366,10 +367,11 @@ def report(args, recorder, what, ns=''):
         return
     model, goal, nmpc = what['model'], what['goal'], what['nmpc']
     changes = changed(recorder.setpoints, goal) if nmpc['mode'] == 'setpoint' else []   # (live in that mode only)
+    watch, tolerance = settle_criteria(what, changes)
     if changes:   # judged against the setpoint in effect at the end, from when it was set
         goal = changes[-1][1]
-    s = summarize(t, x, tu, u, goal, what['watch'], what['section']['tolerance'], what['angles'],
-                  since=changes[-1][0] if changes else None)
+    s = summarize(t, x, tu, u, goal, watch, tolerance, what['angles'], since=changes[-1][0] if changes else None)
+    s['watched'] = {model.state_names[i]: tol for i, tol in zip(watch, tolerance)}
     s['setpoint_changes'] = [{'time_s': tc, 'setpoint': g.tolist()} for tc, g in changes]
     st = np.array(recorder.solve_times)
     rates = [float(r[2]['rate_hz']) for r in recorder.reports if 'rate_hz' in r[2]]
@@ -416,6 +418,19 @@ def changed(setpoints, goal) -> list:
     return out
 
 
+def settle_criteria(what, changes) -> tuple:
+    """(indices, tolerances) of the states whose settling is timed: the config's ``watch``, and when the setpoint
+    changed live (``changes``, as from ``changed``), every other state its last change moved, settled within
+    STEP_BAND of that step (moving the cart 0.5 m: |slider - goal| < 0.025); not for a robot judged by its
+    touchdown (by the config's watch)."""
+    watch, tolerance = list(what['watch']), list(what['section']['tolerance'])
+    if changes and what['touchdown'] is None:
+        step = np.abs(changes[-1][1] - (changes[-2][1] if len(changes) > 1 else what['goal']))
+        moved = [int(i) for i in np.flatnonzero(step) if i not in watch]
+        watch, tolerance = watch + moved, tolerance + [STEP_BAND * float(step[i]) for i in moved]
+    return watch, tolerance
+
+
 def followed_plan(recorder):
     """The time [s] from which the controller followed the recorded plan (it reports it), or None."""
     starts = [float(r[2]['plan_start']) for r in recorder.reports if 'plan_start' in r[2]]
@@ -423,7 +438,11 @@ def followed_plan(recorder):
 
 
 def format_summary(s, sec, model) -> str:
-    watched = ', '.join(f'|{n} - goal| < {tol:g}' for n, tol in zip(sec['watch'], sec['tolerance']))
+    tolerances = s.get('watched') or dict(zip(sec['watch'], sec['tolerance']))
+    watched = ', '.join(f'|{n} - goal| < {tol:g}' for n, tol in tolerances.items())
+    moved = [n for n in tolerances if n not in sec['watch']]
+    if moved:
+        watched += f'; {", ".join(moved)}: {STEP_BAND:.0%} of the live setpoint\'s step'
     st = s['solve_time_ms']
     solve = 'n/a' if st['median'] is None else f'median {st["median"]:.2f} ms, p95 {st["p95"]:.2f} ms, ' \
                                                f'max {st["max"]:.2f} ms over {st["steps"]} steps'
@@ -449,7 +468,7 @@ def format_summary(s, sec, model) -> str:
     lines = [
         f'[launch] closed loop: {s["robot"]}, {s["mode"]} mode, {s["duration_s"]:.2f} s of sim time: '
         f'{"success" if s["success"] else "FAILED (" + "; ".join(s.get("failed", [])) + ")"}', verdict,
-        f'  final error: {dict(zip(sec["watch"], np.round(s["final_error"], 4).tolist()))}; whole state |x - goal| '
+        f'  final error: {dict(zip(tolerances, np.round(s["final_error"], 4).tolist()))}; whole state |x - goal| '
         f'{s["final_state_error_norm"]:.4g} (per state {np.round(s["final_state_error"], 4).tolist()})',
         f'  final state {np.round(s["final_state"], 4).tolist()}, goal {np.round(s["goal"], 4).tolist()}',
         f'  max |u|: {np.round(s["max_abs_u"], 3).tolist()} (limits {limits})']
