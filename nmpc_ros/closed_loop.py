@@ -80,17 +80,22 @@ def plan_error(t, x, plan, start: float, states, angles=()) -> dict:
             'tracked_s': float(t[inside][-1] - t[inside][0]), 'plan_duration_s': float(tp[-1])}
 
 
-def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None, angles=()):
+def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled=None, angles=(), changes=()):
     """PNG of positions, velocities (goal dashed) and commands against time [s]; the ``angles`` (state
-    indices) drawn wrapped to within π of the goal, so that upright is at the goal whichever way round."""
+    indices) drawn wrapped to within π of the goal, so that upright is at the goal whichever way round.
+    ``changes``: the goal's live changes [(time [s], goal (nx,))], each marked by a vertical line, the goal a
+    step from ``goal`` (the one before them) to each in turn."""
     nq = len(state_names) // 2
-    x = np.array([wrap_near(xi, goal, list(angles)) for xi in x]) if len(x) else x
+    goals = [(t[0], np.asarray(goal, float))] + [(tc, np.asarray(g, float)) for tc, g in changes]
+    x = np.array([wrap_near(xi, goals[-1][1], list(angles)) for xi in x]) if len(x) else x
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 8))
+    times = [tg for tg, _ in goals] + [max(t[-1], goals[-1][0])]
     for ax, cols in ((axes[0], range(nq)), (axes[1], range(nq, 2 * nq))):
         for j in cols:
             (line,) = ax.plot(t, x[:, j], label=state_names[j])
-            ax.axhline(goal[j], ls='--', lw=0.8, color=line.get_color())
+            ax.step(times, [g[j] for _, g in goals] + [goals[-1][1][j]], where='post', ls='--', lw=0.8,
+                    color=line.get_color())
     for j, name in enumerate(control_names):
         axes[2].step(tu, u[:, j], where='post', label=name)
     for ax, label in zip(axes, ('position', 'velocity', 'command')):
@@ -99,6 +104,8 @@ def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled
         ax.legend(loc='best', fontsize=8)
         if settled is not None:
             ax.axvline(settled, color='k', lw=0.8, ls=':')
+        for tc, _ in changes:
+            ax.axvline(tc, color='gray', lw=0.8, ls='--')
     axes[0].set_title(title)
     axes[-1].set_xlabel('sim time [s]')
     fig.tight_layout()

@@ -393,9 +393,10 @@ def report(args, recorder, what, ns=''):
         tracking.plot_path(plot, t, x, tu, u, recorder.plan, follows, model.control_names,
                            f'{args.robot} closed loop, {s["mode"]} mode')
     else:
-        plot_run(plot, t, x, tu, u, goal, model.state_names, model.control_names,
+        plot_run(plot, t, x, tu, u, what['goal'], model.state_names, model.control_names,
                  f'{args.robot} closed loop, {s["mode"]} mode',
-                 None if s['settle_time_s'] is None else s['judged_from_s'] + s['settle_time_s'], what['angles'])
+                 None if s['settle_time_s'] is None else s['judged_from_s'] + s['settle_time_s'], what['angles'],
+                 changes)
     s['plot'] = str(plot)
     print(format_summary(s, what['section'], model))
     if follows:
