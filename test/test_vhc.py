@@ -62,6 +62,16 @@ def test_vhc_parameters_that_cannot_work_are_refused(robot, bad):
         ControlLoop(problems.model_of(p), p)
 
 
+def test_vhc_parameters_set_for_another_mode_are_refused():
+    """Nothing silently ignored: a vhc parameter set in another mode is refused with the reason (as a tree_file
+    is); left at its default, it is no setting."""
+    p = settings.configured('cartpole', mode='setpoint', vhc_amplitude=0.2, vhc_R=0.5)
+    with pytest.raises(config.ParameterError, match='vhc_amplitude, vhc_R: only used in vhc mode, the mode is setpoint'):
+        ControlLoop(problems.model_of(p), p)
+    p = settings.configured('cartpole', mode='setpoint', vhc_amplitude=0.3)   # (the default)
+    assert ControlLoop(problems.model_of(p), p).mode == 'setpoint'
+
+
 @pytest.mark.parametrize('pole_mass_scale, tolerance', [(1.0, 0.02), (1.2, 0.06)])
 def test_the_transverse_lqr_converges_to_the_orbit_in_mujoco(setup, pole_mass_scale, tolerance, tmp_path):
     con, orbit, lqr = setup

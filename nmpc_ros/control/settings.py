@@ -97,6 +97,9 @@ def resolve(model, p: dict) -> dict:
            'tvlqr_R': problems.vector(p, 'tvlqr_R', model.nu, None)}
     if p['mode'] == 'tvlqr' and (out['tvlqr_Q'] is None or out['tvlqr_R'] is None):
         raise ParameterError('tvlqr mode needs tvlqr_Q and tvlqr_R')
+    given = [q.name for q in SCHEMA if q.name.startswith('vhc_') and p[q.name] != q.default]
+    if p['mode'] != 'vhc' and given:   # (as lqr_tree.follower refuses a tree_file)
+        raise ParameterError(f'{", ".join(given)}: only used in vhc mode, the mode is {p["mode"]}')
     ocp = problems.build_ocp(model, p, terminal_constraint=False)
     out['u_lb'], out['u_ub'] = ocp.u_lb, ocp.u_ub
     out['x_lb'], out['x_ub'] = ocp.x_lb, ocp.x_ub
