@@ -75,7 +75,7 @@ run: setup
 	$(VENV)/bin/nmpc-ros prepare --robot $(ROBOT)
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-17} $(VENV)/bin/nmpc-ros launch --robot $(ROBOT) $(if $(strip $(MODE)),--mode $(MODE)) --duration $(DURATION)
 
-# `make test`: every test but the longest closed loops and pipelines (marked slow), ~9 min on 2 cores;
+# `make test`: every test but the longest closed loops and pipelines (marked slow), 8-10 min on 2 cores;
 # `make test-slow` runs those (~10 min); CI (.ci/run) runs both.
 test: setup
 	$(PY) -m pytest -q -m 'not slow' --durations=15 test
