@@ -101,11 +101,12 @@ def plot_run(path, t, x, tu, u, goal, state_names, control_names, title, settled
     for ax, label in zip(axes, ('position', 'velocity', 'command')):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc='best', fontsize=8)
+        first = ax is axes[0]   # (the vertical lines named in its legend only)
         if settled is not None:
-            ax.axvline(settled, color='k', lw=0.8, ls=':')
-        for tc, _ in changes:
-            ax.axvline(tc, color='gray', lw=0.8, ls='--')
+            ax.axvline(settled, color='k', lw=0.8, ls=':', label='settled' if first else None)
+        for k, (tc, _) in enumerate(changes):
+            ax.axvline(tc, color='gray', lw=0.8, ls='--', label='setpoint set live' if first and k == 0 else None)
+        ax.legend(loc='best', fontsize=8)
     axes[0].set_title(title)
     axes[-1].set_xlabel('sim time [s]')
     fig.tight_layout()

@@ -365,7 +365,8 @@ def test_a_rate_above_the_states_rate_steps_each_state_once(ros, controller):
 def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controller, solver):
     """Issue 8.4: setpoint and weights change while running (no recompile); everything else is refused.
     fatrop's iteration limit is live with fatrop; with rti_split (one iteration a step) it is refused. A
-    setpoint message without velocities is one at rest; refusals within a second of each other are all said."""
+    setpoint message without velocities is one at rest; warnings of different kinds within a second are all said,
+    one kind (whatever its numbers) once a second."""
     proc = controller(solver=solver)
     upright = [joint_state(['slider', 'hinge'], [0.0, np.pi], [0.0, 0.0]) for _ in range(2000)]
     assert abs(horizon_end(ros, upright)) < 0.05
@@ -396,13 +397,22 @@ def test_live_parameters_take_effect_or_are_refused_with_a_reason(ros, controlle
     setpoints = ros.publisher(JointState, '/nmpc_node/setpoint')
     setpoints.publish(JointState(name=['slider', 'hinge'], position=[0.2, np.pi]))   # no velocities: at rest
     assert horizon_end(ros, upright) == pytest.approx(0.2, abs=0.1)
-    proc.wait_for_output(r'new setpoint \[0\.2, 3\.1416, 0\.0, 0\.0\]')
-    setpoints.publish(JointState(name=['slider'], position=[0.0]))
-    for x in (5.0, -3.0):   # (within a second of each other)
-        setpoints.publish(JointState(name=['slider', 'hinge'], position=[x, np.pi]))
-    proc.wait_for_output(r'rejected setpoint: joint hinge missing')
-    for x in (5, -3):
-        proc.wait_for_output(rf'rejected setpoint: outside the state bounds .*: slider {x} not in \[-2, 2\]')
+    proc.wait_for_output(r'new setpoint \[0\.2, 3\.141593, 0\.0, 0\.0\]')
+    assert set_parameter(ros, 'setpoint', [0.2, np.pi, 0.0, 0.0]).successful
+    proc.wait_for_output(r'setpoint already in effect \[0\.2, 3\.141593, 0\.0, 0\.0\]')
+    bad = [(['slider'], [0.0]), (['slider', 'hinge'], [5.0, np.pi]), (['slider', 'hinge'], [-3.0, np.pi]),
+           (['slider', 'slider', 'hinge'], [0.1, 0.2, np.pi]), (['slider', 'hinge'], [0.1, np.pi, 7.0]),
+           (['slider', 'hinge', 'elbow'], [0.1, np.pi, 0.0]), (['slider', 'hinge', 'wrist'], [0.1, np.pi, 0.0])]
+    since = len(proc.output)
+    for names, positions in bad:   # (all within a second)
+        setpoints.publish(JointState(name=names, position=positions))
+    for said in (r'rejected setpoint: joint hinge missing', r'joint slider given more than once',
+                 r'2 names but 3 positions and 0 velocities', r'setpoint: joint elbow ignored',
+                 r'setpoint: joint wrist ignored', r'rejected setpoint: outside the state bounds .*: slider 5 not in'):
+        proc.wait_for_output(said, since=since)   # every kind said at once
+    proc.wait_for_output(r'new setpoint \[0\.1, 3\.141593', since=since)   # (the extra joints' setpoint taken)
+    # the same kind again within the second, whatever its numbers (a stream of setpoints just out of bounds)
+    assert 'slider -3 not in' not in proc.output[since:], proc.output[since:]
 
 
 @pytest.mark.slow   # `make test-slow` (CI runs it)

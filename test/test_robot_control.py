@@ -146,7 +146,8 @@ def test_the_summary_says_from_when_it_judged_a_live_setpoint():
 
 def test_a_live_setpoint_is_judged_on_the_states_it_moved_too():
     """Moving the cart 0.5 m live: the cart's position is watched too, within 5 % of the step (0.025 m),
-    beside the configured pole angle; the settle time then waits for the cart (hand values)."""
+    beside the configured pole angle, also when a later change moves only the pole; the settle time then
+    waits for the cart (hand values)."""
     from nmpc_ros.cli.launch import settle_criteria
     goal = np.array([0.0, np.pi, 0.0, 0.0])
     what = {'watch': [1], 'section': {'tolerance': [0.05]}, 'goal': goal, 'touchdown': None}
@@ -156,6 +157,10 @@ def test_a_live_setpoint_is_judged_on_the_states_it_moved_too():
     assert watch == [1, 0] and tol == pytest.approx([0.05, 0.025])
     again = moved + [(5.0, np.array([0.3, np.pi, 0.0, 0.0]))]   # the last step counts: 0.2 m
     assert settle_criteria(what, again)[1] == pytest.approx([0.05, 0.01])
+    pole = moved + [(3.1, np.array([0.5, np.pi - 1e-3, 0.0, 0.0]))]   # the cart still on its way: still watched
+    assert settle_criteria(what, pole) == ([1, 0], pytest.approx([0.05, 0.025]))
+    tiny = [(3.0, np.array([1e-7, np.pi, 0.0, 0.0]))]
+    assert settle_criteria(what, tiny)[1] == pytest.approx([0.05, 1e-3])   # (MIN_BAND)
     assert settle_criteria(dict(what, touchdown=1), moved) == ([1], [0.05])   # (judged by its touchdown)
     t = np.arange(0.0, 10.0, 0.5)
     x = np.stack([np.where(t < 6.0, 0.0, 0.5), np.full_like(t, np.pi), 0 * t, 0 * t], axis=1)   # there at 6 s

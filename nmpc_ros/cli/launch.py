@@ -32,6 +32,7 @@ PREPARE_S = 600.0   # longest wait for the controller's first command (a first J
 WAITING_NOTE_S = 30.0   # while that wait lasts, the controller's status is printed this often [s]
 LAUNCH_SECTION = 'nmpc_ros_launch'   # config/<robot>.yaml: what "settled" (or "landed") means for the robot
 STEP_BAND = 0.05   # a state moved by a live setpoint, not watched, is settled within this fraction of its step
+MIN_BAND = 1e-3    # ... but not tighter than this (in its unit): a step of 1e-7 is not timed to within 5e-9
 SUMMARY_SCHEMA = [
     config.Param('robot', 'str', '', ''), config.Param('mjcf', 'str', '', ''),
     config.Param('watch', 'strs', None, 'states whose settling the summary times (names)'),
@@ -421,14 +422,18 @@ def changed(setpoints, goal) -> list:
 
 def settle_criteria(what, changes) -> tuple:
     """(indices, tolerances) of the states whose settling is timed: the config's ``watch``, and when the setpoint
-    changed live (``changes``, as from ``changed``), every other state its last change moved, settled within
-    STEP_BAND of that step (moving the cart 0.5 m: |slider - goal| < 0.025); not for a robot judged by its
-    touchdown (by the config's watch)."""
+    changed live (``changes``, as from ``changed``), every other state a change moved (an earlier one too: the
+    state may still be on its way when the last comes), settled within STEP_BAND of its last step, MIN_BAND at
+    least (moving the cart 0.5 m: |slider - goal| < 0.025); not for a robot judged by its touchdown (by the
+    config's watch)."""
     watch, tolerance = list(what['watch']), list(what['section']['tolerance'])
     if changes and what['touchdown'] is None:
-        step = np.abs(changes[-1][1] - (changes[-2][1] if len(changes) > 1 else what['goal']))
-        moved = [int(i) for i in np.flatnonzero(step) if i not in watch]
-        watch, tolerance = watch + moved, tolerance + [STEP_BAND * float(step[i]) for i in moved]
+        goals = np.array([what['goal']] + [g for _, g in changes])
+        steps = np.abs(np.diff(goals, axis=0))
+        for i in np.flatnonzero(steps.any(axis=0)):
+            if i not in watch:
+                watch.append(int(i))
+                tolerance.append(max(STEP_BAND * float(steps[steps[:, i] > 0, i][-1]), MIN_BAND))
     return watch, tolerance
 
 

@@ -66,12 +66,14 @@ class Model:
     def state_from_joints(self, names, positions, velocities) -> np.ndarray:
         """The state x (nx,) from joint names and their positions/velocities, in any order.
 
-        Raises ValueError naming a missing joint, a length mismatch, or a non-finite value.
+        Raises ValueError naming a missing or repeated joint, a length mismatch, or a non-finite value.
         """
         names = list(names)
         if len(positions) != len(names) or len(velocities) != len(names):
             raise ValueError(f'{len(names)} names but {len(positions)} positions and {len(velocities)} velocities')
         index = {n: i for i, n in enumerate(names)}
+        if len(index) != len(names):
+            raise ValueError(f'joint {", ".join(sorted({n for n in names if names.count(n) > 1}))} given more than once')
         missing = [j for j in self.joint_names if j not in index]
         if missing:
             raise ValueError(f'joint {", ".join(missing)} missing (got {", ".join(names) or "none"})')

@@ -30,6 +30,7 @@ clients ask the planner for are answers to them, never commands to this controll
 import concurrent.futures
 import gc
 import os
+import re
 import sys
 import threading
 import time
@@ -180,8 +181,8 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
             self.create_service(Trigger, '~/replan', self.on_replan)
         # (in every mode: outside setpoint mode a setpoint message is refused with the reason, not unheard)
         self.create_subscription(JointState, '~/setpoint', self.on_setpoint, 10)
-        self.setpoint_refusals = Throttle(1.0)   # a flood of one refusal is said once a second, each other at once
-        live = {'setpoint': self.loop.set_setpoint,
+        self.setpoint_warnings = Throttle(1.0)   # a flood of one kind is said once a second, each other at once
+        live = {'setpoint': self.set_setpoint,
                 **{w: (lambda v, w=w: self.loop.set_weights(w, v)) for w in ('Q', 'R', 'Qf', 'fuel')},
                 **{f'solver_options.{p["solver"]}.{key}': (lambda v, key=key: self.set_iteration_limit(key, v))
                    for key in settings.ITERATION_LIMITS.get(p['solver'], ())}}
@@ -315,23 +316,32 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def on_setpoint(self, msg: JointState):
         """A setpoint on ~/setpoint: the same as setting the parameter (which then shows it). No velocities
         (an empty list) is a setpoint at rest: velocities 0."""
+        rest = len(msg.velocity) == 0 and len(msg.position) == len(msg.name)
         try:
-            velocity = msg.velocity if len(msg.velocity) else [0.0] * len(msg.name)
-            x = self.model.state_from_joints(msg.name, msg.position, velocity)
+            x = self.model.state_from_joints(msg.name, msg.position, [0.0] * len(msg.name) if rest else msg.velocity)
         except ValueError as e:
-            return self._refuse_setpoint(str(e))
+            return self._warn_setpoint(f'rejected setpoint: {e}')
         unknown = sorted(set(msg.name) - set(self.model.joint_names))   # (e.g. copied from a fuller state; a typo)
         if unknown:
-            self.get_logger().warn(f'setpoint: joint {", ".join(unknown)} ignored: {self.p["robot"]} has '
-                                   f'{", ".join(self.model.joint_names)}', throttle_duration_sec=1.0)
+            self._warn_setpoint(f'setpoint: joint {", ".join(unknown)} ignored: {self.p["robot"]} has '
+                                f'{", ".join(self.model.joint_names)}')
         result = self.set_parameters([Parameter('setpoint', Parameter.Type.DOUBLE_ARRAY, x.tolist())])[0]
         if not result.successful:
-            return self._refuse_setpoint(result.reason.removeprefix('setpoint: '))
-        self.get_logger().info(f'new setpoint {np.round(x, 4).tolist()}')
+            self._warn_setpoint(f'rejected setpoint: {result.reason.removeprefix("setpoint: ")}')
 
-    def _refuse_setpoint(self, why: str):
-        if self.setpoint_refusals.ready(why):
-            self.get_logger().warn(f'rejected setpoint: {why}')
+    def set_setpoint(self, value):
+        """The live setpoint parameter (a ros2 param set, or a ~/setpoint message), logged."""
+        before = self.loop.setpoint.x_ref
+        self.loop.set_setpoint(value)
+        after = self.loop.setpoint.x_ref
+        self.get_logger().info(f'{"setpoint already in effect" if np.array_equal(before, after) else "new setpoint"} '
+                               f'{np.round(after, 6).tolist()}')
+
+    def _warn_setpoint(self, why: str):
+        """A setpoint's warning, throttled by its kind: the text without its numbers (a stream of setpoints just
+        out of bounds, each a little further, is one kind)."""
+        if self.setpoint_warnings.ready(re.sub(r'[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?|nan|inf', '#', why)):
+            self.get_logger().warn(why)
 
     def on_replan(self, request, response):
         if self.state is None:
