@@ -527,3 +527,10 @@ def test_a_signal_during_a_lifecycle_configure_stops_the_node_cleanly_once_confi
     # to send response (timeout)': a fresh-clone CI saw it twice, the test spinning or not)
     assert 'configure failed' not in nmpc.output and 'close failed' not in nmpc.output, nmpc.output
     assert 'Traceback' not in nmpc.output, nmpc.output
+
+
+def test_a_setpoint_warnings_kind_is_its_text_without_its_numbers():
+    """The throttle's key (nmpc_node._warn_setpoint): numbers go, names with digits in them stay."""
+    from nmpc_ros.nodes.nmpc_node import NUMBER
+    assert NUMBER.sub('#', 'slider 2.01 not in [-2, 2.5e+00], nan, inf') == 'slider # not in [#, #], #, #'
+    assert NUMBER.sub('#', 'joint link1 missing (got link2); non-finite x') == 'joint link1 missing (got link2); non-finite x'

@@ -69,6 +69,8 @@ STATE_THREAD_STOP_S = 0.5  # [s] a stop waits this long for a step on the state 
 MIN_RATE_INTERVALS = 10    # ... once this many intervals between them are known
 REPORT_WAIT_S = 0.05       # [s] a diagnostics report waits this long for a running step, else it is skipped
 GIL_SWITCH_S = 5e-4  # a state waiting for the GIL while an executor callback runs gets it this soon (default 5 ms)
+NUMBER = re.compile(r'(?<![\w.])[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?|\b(nan|inf)\b')   # a number in a text, not link1's 1
+
 
 class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     """A managed (lifecycle) node: configure builds or loads the solver and wires the topics, activate
@@ -340,7 +342,7 @@ class NMPCNode(LifecycleNodeMixin, ConfiguredNode):
     def _warn_setpoint(self, why: str):
         """A setpoint's warning, throttled by its kind: the text without its numbers (a stream of setpoints just
         out of bounds, each a little further, is one kind)."""
-        if self.setpoint_warnings.ready(re.sub(r'[-+]?(\d+\.?\d*|\.\d+)(e[-+]?\d+)?|nan|inf', '#', why)):
+        if self.setpoint_warnings.ready(NUMBER.sub('#', why)):
             self.get_logger().warn(why)
 
     def on_replan(self, request, response):
