@@ -1,7 +1,7 @@
 """Rate limits for repeated warnings, one per kind: a burst of one kind never hides another kind."""
 import time
 
-MAX_KINDS = 64   # kinds remembered at most, beyond the recent ones (a kind can hold a value: a refusal's reason)
+MAX_KINDS = 64   # kinds remembered at most, beyond the recent ones (a kind made from a message can hold a name)
 
 
 class Throttle:

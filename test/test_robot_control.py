@@ -131,7 +131,7 @@ def test_the_summary_says_from_when_it_judged_a_live_setpoint():
     x, u = np.where(t < 6.0, 0.0, 1.0)[:, None], np.where(t >= 1.0, 1.0, 0.0)[:, None]
     sec, model = {'watch': ['x'], 'tolerance': [0.1], 'touchdown': ''}, SimpleNamespace(u_min=[-1.0], u_max=[1.0])
     extra = dict(robot='toy', mode='setpoint', solve_time_ms={'median': None}, rate_hz=50.0, deadline_misses=0,
-                 plot='toy.png', success=True)
+                 plot='toy.png', success=True, watched={'x': 0.1})
     changes = [{'time_s': 3.0, 'setpoint': [2.0]}, {'time_s': 4.0, 'setpoint': [1.0]}]
     late = dict(summarize(t, x, t, u, np.array([1.0]), [0], [0.1], since=4.0), **extra, setpoint_changes=changes)
     assert '2.00 s after the setpoint set live at 4.00 s of sim time (the last of 2 changes)' in \

@@ -444,7 +444,7 @@ def followed_plan(recorder):
 
 
 def format_summary(s, sec, model) -> str:
-    tolerances = s.get('watched') or dict(zip(sec['watch'], sec['tolerance']))
+    tolerances = s['watched']
     watched = ', '.join(f'|{n} - goal| < {tol:g}' for n, tol in tolerances.items())
     moved = [n for n in tolerances if n not in sec['watch']]
     if moved:

@@ -34,9 +34,6 @@ class TreeFollower:
 
 
 def follower(model, params: dict):
-    """The TreeFollower in lqr_tree mode, None otherwise; a tree_file given for another mode is refused."""
-    if params['mode'] != 'lqr_tree':
-        if params['tree_file']:
-            raise ParameterError(f'tree_file: only used in lqr_tree mode, the mode is {params["mode"]}')
-        return None
-    return TreeFollower(model, params['tree_file'])
+    """The TreeFollower in lqr_tree mode, None otherwise (a tree_file given for another mode is refused by
+    settings.resolve)."""
+    return TreeFollower(model, params['tree_file']) if params['mode'] == 'lqr_tree' else None

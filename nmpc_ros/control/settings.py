@@ -73,6 +73,8 @@ SCHEMA = [p for p in problems.PROBLEM_SCHEMA if p.name not in ('solver', 'solver
           'subscribers (e.g. 2: the simulator and a recorder)', non_negative),
 ]
 
+MODE_ONLY = {'tree_file': 'lqr_tree', **{q.name: 'vhc' for q in SCHEMA if q.name.startswith('vhc_')}}   # param -> mode
+
 
 def configured(robot: str, **overrides) -> dict:
     """The validated nmpc_node parameters of config/<robot>.yaml, with ``overrides`` applied: flat names
@@ -85,7 +87,8 @@ def configured(robot: str, **overrides) -> dict:
 def resolve(model, p: dict) -> dict:
     """The parameters that depend on the model, checked and as arrays: setpoint (nx,), setpoint_control,
     safe_command (nu,), angles (indices), tvlqr_Q (nx,) / tvlqr_R (nu,) or None, and the control limits
-    u_lb, u_ub (nu,) (the MJCF ctrlrange, tightened by control_lower/upper). Raises ParameterError."""
+    u_lb, u_ub (nu,) (the MJCF ctrlrange, tightened by control_lower/upper). Raises ParameterError, also for
+    a parameter of MODE_ONLY set for another mode (it would have no effect)."""
     unknown = [j for j in p['wrap_angles'] if j not in model.state_names]
     if unknown:
         raise ParameterError(f'wrap_angles: no state named {", ".join(unknown)} '
@@ -97,9 +100,13 @@ def resolve(model, p: dict) -> dict:
            'tvlqr_R': problems.vector(p, 'tvlqr_R', model.nu, None)}
     if p['mode'] == 'tvlqr' and (out['tvlqr_Q'] is None or out['tvlqr_R'] is None):
         raise ParameterError('tvlqr mode needs tvlqr_Q and tvlqr_R')
-    given = [q.name for q in SCHEMA if q.name.startswith('vhc_') and p[q.name] != q.default]
-    if p['mode'] != 'vhc' and given:   # (as lqr_tree.follower refuses a tree_file)
-        raise ParameterError(f'{", ".join(given)}: only used in vhc mode, the mode is {p["mode"]}')
+    unused = {}   # mode -> its own parameters set (not to their defaults) for this other mode
+    for q in SCHEMA:
+        if MODE_ONLY.get(q.name, p['mode']) != p['mode'] and p[q.name] != q.default:
+            unused.setdefault(MODE_ONLY[q.name], []).append(q.name)
+    if unused:
+        raise ParameterError('; '.join(f'{", ".join(names)}: only used in {mode} mode, the mode is {p["mode"]}'
+                                       for mode, names in unused.items()))
     ocp = problems.build_ocp(model, p, terminal_constraint=False)
     out['u_lb'], out['u_ub'] = ocp.u_lb, ocp.u_ub
     out['x_lb'], out['x_ub'] = ocp.x_lb, ocp.x_ub
